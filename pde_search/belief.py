@@ -1,0 +1,63 @@
+"""Initial belief: isotropic Gaussian truncated to the search area (SPEC section 4).
+
+The truncated Gaussian is separable, so the exact mass of cell (i, j) is
+``mass_x[i] * mass_y[j]``; only these two 1-D arrays are ever stored, so memory
+grows with the side of the map, not with its area.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .problem import Problem
+
+_SQRT2 = math.sqrt(2.0)
+
+
+def axis_masses(n_cells: int, cell_m: float, extent_m: float, mu: float, sigma: float) -> np.ndarray:
+    """Exact probability mass of each of ``n_cells`` intervals [i c, (i+1) c] ∩ [0, extent].
+
+    The 1-D Gaussian N(mu, sigma^2) is truncated to [0, extent] and normalised, so
+    the result sums to 1 (up to rounding).
+    """
+    edges = np.minimum(np.arange(n_cells + 1, dtype=float) * cell_m, extent_m)
+    # Differences of the CDF, taken on the side of the mean where they are not
+    # a difference of two numbers close to 1.
+    z = (edges - mu) / (sigma * _SQRT2)
+    lower = np.array([0.5 * math.erfc(-v) for v in z])  # P(X < e), accurate for e < mu
+    upper = np.array([0.5 * math.erfc(v) for v in z])  # P(X > e), accurate for e > mu
+    masses = np.where(edges[1:] <= mu, lower[1:] - lower[:-1], upper[:-1] - upper[1:])
+    total = lower[-1] - lower[0] if edges[-1] <= mu else (upper[0] - upper[-1])
+    if total <= 0:
+        raise ValueError("belief has no mass inside the search area")
+    # cells straddling mu: exact either way; use 1 - both tails
+    straddle = (edges[:-1] < mu) & (edges[1:] > mu)
+    masses = np.where(straddle, 1.0 - lower[:-1] - upper[1:], masses)
+    return masses / total
+
+
+class Belief:
+    """The initial belief b0 of a problem on its grid.
+
+    mass_x (nx,), mass_y (ny,): 1-D cell masses; cell (i, j) has mass
+    ``mass_x[i] * mass_y[j]``, centre ``((i + 0.5) c, (j + 0.5) c)``.
+    """
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        nx, ny = problem.grid_shape
+        c = problem.cell_m
+        self.nx, self.ny, self.cell_m = nx, ny, c
+        self.mass_x = axis_masses(nx, c, problem.width_m, problem.mu0_xy[0], problem.sigma_m)
+        self.mass_y = axis_masses(ny, c, problem.height_m, problem.mu0_xy[1], problem.sigma_m)
+
+    def centres_x(self) -> np.ndarray:
+        return (np.arange(self.nx) + 0.5) * self.cell_m
+
+    def centres_y(self) -> np.ndarray:
+        return (np.arange(self.ny) + 0.5) * self.cell_m
+
+    def grid(self) -> np.ndarray:
+        """Full (ny, nx) mass array — for plots and the reference evaluator only."""
+        return np.outer(self.mass_y, self.mass_x)

@@ -1,0 +1,130 @@
+"""Camera footprint (paper eqs. 2-5) and NVESD detection probability (eqs. 6-10).
+
+All angles given to the public functions are in degrees; lengths in metres;
+areas in square metres. See SPEC.md sections 2 and 3.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+class InvalidParameter(ValueError):
+    """A physical parameter is outside its valid range.
+
+    ``field`` names the parameter (as it appears in the problem dictionary),
+    so that a caller (CLI, API) can tell the user which input is wrong.
+    """
+
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field}: {message}")
+        self.field = field
+        self.reason = message
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A gimbal-mounted camera and the observer's NVESD parameters.
+
+    hfov_deg / vfov_deg: horizontal (alpha) and vertical (beta) view angles, degrees.
+    tilt_deg: gimbal tilt phi from nadir, degrees.
+    ttp: target task performance; v50: critical cycles for P = 0.5;
+    target_area_m2: area of the target seen from above, S_t (m^2).
+    """
+
+    hfov_deg: float = 80.0
+    vfov_deg: float = 60.0
+    tilt_deg: float = 30.0
+    ttp: float = 47.327
+    v50: float = 2.7
+    target_area_m2: float = 0.25
+
+    def validate(self, prefix: str = "camera.") -> None:
+        for name in ("hfov_deg", "vfov_deg"):
+            v = getattr(self, name)
+            if not math.isfinite(v) or not (0.0 < v < 180.0):
+                raise InvalidParameter(prefix + name, f"must be in (0, 180) degrees, got {v}")
+        if not math.isfinite(self.tilt_deg) or not (0.0 <= self.tilt_deg < 90.0):
+            raise InvalidParameter(prefix + "tilt_deg", f"must be in [0, 90) degrees, got {self.tilt_deg}")
+        if self.tilt_deg + self.vfov_deg / 2.0 >= 90.0:
+            raise InvalidParameter(
+                prefix + "tilt_deg",
+                f"tilt_deg + vfov_deg/2 must be < 90 degrees (far edge would be at or above the horizon), "
+                f"got {self.tilt_deg} + {self.vfov_deg}/2 = {self.tilt_deg + self.vfov_deg / 2.0}",
+            )
+        for name in ("ttp", "v50", "target_area_m2"):
+            v = getattr(self, name)
+            if not math.isfinite(v) or v <= 0.0:
+                raise InvalidParameter(prefix + name, f"must be a positive number, got {v}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class FootprintShape:
+    """Footprint trapezoid of a camera at altitude h, independent of position/heading.
+
+    d1, d2: ground distance from the UAV's nadir to the near and far edges (m).
+    w1, w2: lengths of the near and far edges (m). delta1, delta2: angles (rad) of
+    the corners seen from the nadir, relative to the heading. r1, r2: distance (m)
+    from the nadir to the near and far corners. area_m2: S_fp.
+    """
+
+    d1: float
+    d2: float
+    w1: float
+    w2: float
+    delta1: float
+    delta2: float
+    r1: float
+    r2: float
+    area_m2: float
+
+
+def footprint_shape(camera: Camera, altitude_m: float) -> FootprintShape:
+    """Eqs. 2-4 of the paper for altitude h (m)."""
+    if not math.isfinite(altitude_m) or altitude_m <= 0.0:
+        raise InvalidParameter("altitude_m", f"must be a positive number of metres, got {altitude_m}")
+    camera.validate()
+    h = altitude_m
+    a = math.radians(camera.hfov_deg)
+    b = math.radians(camera.vfov_deg)
+    phi = math.radians(camera.tilt_deg)
+    d1 = h * math.tan(phi - b / 2)
+    d2 = h * math.tan(phi + b / 2)
+    w1 = 2 * h * math.tan(a / 2) / math.cos(phi - b / 2)
+    w2 = 2 * h * math.tan(a / 2) / math.cos(phi + b / 2)
+    delta1 = math.atan2(w1, 2 * d1)
+    delta2 = math.atan2(w2, 2 * d2)
+    r1 = w1 / (2 * math.sin(delta1))
+    r2 = w2 / (2 * math.sin(delta2))
+    area = (w1 + w2) * (d2 - d1) / 2
+    return FootprintShape(d1, d2, w1, w2, delta1, delta2, r1, r2, area)
+
+
+def footprint_polygon(shape: FootprintShape, x: float, y: float, psi: float) -> np.ndarray:
+    """Vertices A, B, C, D (eq. 5) as a (4, 2) array, counter-clockwise, not closed.
+
+    (x, y): UAV position (m); psi: heading, radians counter-clockwise from east.
+    """
+    angles = (psi - shape.delta1, psi - shape.delta2, psi + shape.delta2, psi + shape.delta1)
+    radii = (shape.r1, shape.r2, shape.r2, shape.r1)
+    return np.array([[x + r * math.cos(t), y + r * math.sin(t)] for r, t in zip(radii, angles)])
+
+
+def detection_probability(camera: Camera, altitude_m: float) -> float:
+    """NVESD probability P_D that an observer detects a target inside the footprint."""
+    shape = footprint_shape(camera, altitude_m)
+    a = math.radians(camera.hfov_deg)
+    b = math.radians(camera.vfov_deg)
+    phi = math.radians(camera.tilt_deg)
+    g = (math.tan(phi + b / 2) - math.tan(phi - b / 2)) * (
+        1 / math.cos(phi + b / 2) - 1 / math.cos(phi - b / 2)
+    )
+    v = camera.ttp * math.sqrt(camera.target_area_m2 * math.cos(phi) ** 2 * math.tan(a / 2) * g / shape.area_m2)
+    ratio = v / camera.v50
+    gamma = 1.51 + 0.24 * ratio
+    return ratio**gamma / (1 + ratio**gamma)

@@ -1,0 +1,152 @@
+"""The interface every optimiser of the planner implements.
+
+An optimiser is a solver object with clear state, in the style of scipy's
+``DifferentialEvolutionSolver``: ``init_population()`` then one ``step()`` per
+iteration, ``solve()`` running the whole budget with a progress callback after every
+iteration and a cancel check. Every optimiser searches the same gene space (see
+:mod:`pde_search.path`) with the same fast evaluator, so the worker and the CLI need
+no special case for any of them.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, ClassVar, NamedTuple
+
+import numpy as np
+
+from ..fitness import FastEvaluator
+from ..path import Path, gene_bounds
+from ..problem import Problem
+
+
+class Progress(NamedTuple):
+    """What the progress callback receives after each iteration (0 = initial population)."""
+
+    iteration: int
+    iterations: int
+    best_fitness: float
+    evaluations: int
+
+
+class Cancelled(Exception):
+    """Raised by :meth:`Optimizer.solve` when the cancel check returned True."""
+
+
+@dataclass
+class OptimizeResult:
+    """Best path found. fitness = J = P_N; curve = P_1..P_N; elapsed_s wall time (s)."""
+
+    algorithm: str
+    seed: int
+    genes: np.ndarray
+    path: Path
+    fitness: float
+    curve: np.ndarray
+    evaluations: int
+    iterations: int
+    elapsed_s: float
+    history: list[float] = field(default_factory=list)
+
+
+class Optimizer:
+    """Base class. Subclasses set ``name`` and implement ``init_population`` and ``step``.
+
+    population, iterations: budget; seed: integer seed of numpy's PCG64 generator
+    (a random one is drawn and recorded when None); callback(Progress) is called after
+    every iteration; cancel() is polled after every iteration and stops the run with
+    :class:`Cancelled` when it returns True.
+    """
+
+    name: ClassVar[str] = "base"
+    #: whether this optimiser uses ``population`` and ``iterations`` (patterns do not)
+    iterative: ClassVar[bool] = True
+
+    def __init__(
+        self,
+        problem: Problem,
+        *,
+        population: int = 500,
+        iterations: int = 100,
+        seed: int | None = None,
+        evaluator: FastEvaluator | None = None,
+        callback: Callable[[Progress], None] | None = None,
+        cancel: Callable[[], bool] | None = None,
+    ):
+        if population < 4:
+            raise ValueError("population must be at least 4")
+        if iterations < 0:
+            raise ValueError("iterations must be >= 0")
+        self.problem = problem
+        self.population_size = int(population)
+        self.iterations = int(iterations)
+        self.seed = int(np.random.SeedSequence().entropy % (2**63)) if seed is None else int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.evaluator = evaluator if evaluator is not None else FastEvaluator(problem)
+        self.lower, self.upper = gene_bounds(problem)
+        self.callback = callback
+        self.cancel = cancel
+        self.iteration = 0
+        self.best_genes: np.ndarray | None = None
+        self.best_fitness = -np.inf
+        self.history: list[float] = []
+        self._evaluations0 = self.evaluator.evaluations
+
+    # ---------------------------------------------------------------- helpers
+    @property
+    def evaluations(self) -> int:
+        return self.evaluator.evaluations - self._evaluations0
+
+    def evaluate(self, genes: np.ndarray) -> np.ndarray:
+        """Fitness of a (P, 2N) gene array, in parallel; tracks the best seen."""
+        fit = self.evaluator.population_fitness(genes)
+        b = int(np.argmax(fit))
+        if fit[b] > self.best_fitness:
+            self.best_fitness = float(fit[b])
+            self.best_genes = np.array(genes[b], dtype=float)
+        return fit
+
+    def random_genes(self, n: int) -> np.ndarray:
+        return self.rng.uniform(self.lower, self.upper, size=(n, self.lower.size))
+
+    def clip(self, genes: np.ndarray) -> np.ndarray:
+        return np.clip(genes, self.lower, self.upper)
+
+    # --------------------------------------------------------------- protocol
+    def init_population(self) -> None:
+        raise NotImplementedError
+
+    def step(self) -> None:
+        """One iteration of the algorithm."""
+        raise NotImplementedError
+
+    def _report(self) -> None:
+        self.history.append(self.best_fitness)
+        if self.callback is not None:
+            self.callback(Progress(self.iteration, self.iterations, self.best_fitness, self.evaluations))
+        if self.cancel is not None and self.cancel():
+            raise Cancelled(f"cancelled after iteration {self.iteration}")
+
+    def solve(self) -> OptimizeResult:
+        t0 = time.perf_counter()
+        self.init_population()
+        self._report()
+        while self.iteration < self.iterations:
+            self.step()
+            self.iteration += 1
+            self._report()
+        evaluations = self.evaluations
+        path = Path.from_genes(self.problem, self.best_genes)
+        curve = self.evaluator.curve(path.xs, path.ys, path.psis)
+        return OptimizeResult(
+            algorithm=self.name,
+            seed=self.seed,
+            genes=self.best_genes,
+            path=path,
+            fitness=float(curve[-1]),
+            curve=curve,
+            evaluations=evaluations,
+            iterations=self.iteration,
+            elapsed_s=time.perf_counter() - t0,
+            history=list(self.history),
+        )

@@ -1,0 +1,55 @@
+"""Polar-coordinate Differential Evolution (paper Algorithm 1, SPEC section 6)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Optimizer
+
+
+def distinct_partners(rng: np.random.Generator, n: int, k: int = 3) -> np.ndarray:
+    """(n, k) indices: for each row i, k distinct individuals, all different from i."""
+    own = np.arange(n)[:, None]
+    idx = rng.integers(0, n, size=(n, k))
+    while True:
+        bad = idx == own
+        for a in range(k):
+            for b in range(a):
+                bad[:, a] |= idx[:, a] == idx[:, b]
+        if not bad.any():
+            return idx
+        idx[bad] = rng.integers(0, n, size=int(bad.sum()))
+
+
+class PolarDE(Optimizer):
+    """DE/rand/1/bin on the polar genes (rho_k, psi_k).
+
+    mutant = U_r1 + F * (U_r2 - U_r3), r1, r2, r3 distinct and != i, with F drawn
+    per gene from U[f_min, f_max]; each gene taken from the mutant with probability
+    ``crossover``; rho and psi clamped to their bounds; greedy selection (a trial
+    replaces its parent only when strictly better).
+    """
+
+    name = "pde"
+
+    def __init__(self, problem, *, f_range: tuple[float, float] = (0.1, 0.4), crossover: float = 0.9, **kw):
+        super().__init__(problem, **kw)
+        self.f_range = f_range
+        self.crossover = crossover
+        self.genes: np.ndarray | None = None
+        self.fitness: np.ndarray | None = None
+
+    def init_population(self) -> None:
+        self.genes = self.random_genes(self.population_size)
+        self.fitness = self.evaluate(self.genes)
+
+    def step(self) -> None:
+        n, d = self.genes.shape
+        r = distinct_partners(self.rng, n)
+        f = self.rng.uniform(self.f_range[0], self.f_range[1], size=(n, d))
+        mutant = self.genes[r[:, 0]] + f * (self.genes[r[:, 1]] - self.genes[r[:, 2]])
+        take = self.rng.random((n, d)) <= self.crossover
+        trial = self.clip(np.where(take, mutant, self.genes))
+        trial_fitness = self.evaluate(trial)
+        better = trial_fitness > self.fitness
+        self.genes[better] = trial[better]
+        self.fitness[better] = trial_fitness[better]

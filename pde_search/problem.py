@@ -1,0 +1,134 @@
+"""A moving-target search problem in the local metric frame (x east, y north, metres).
+
+The fields of :class:`Problem` are exactly the ``plan.problem`` member of the plan
+GeoJSON (see :mod:`pde_search.geojson`), so a plan file always says what was solved.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+from .camera import Camera, InvalidParameter, detection_probability, footprint_shape
+
+#: Largest number of looks a problem may have (a sanity bound, not a physical one).
+MAX_LOOKS = 2000
+
+
+def _finite(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameter(name, f"must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise InvalidParameter(name, f"must be a finite number, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Everything the planner needs, in local units.
+
+    width_m, height_m: search area [0, W] x [0, H] (m). cell_m: grid cell side (m).
+    start_xy: UAV start position (m). mu0_xy: last known position of the target,
+    centre of the initial belief (m). sigma_m: belief standard deviation (m).
+    target_velocity_xy_mps: target drift velocity (m/s, x east / y north).
+    dt_s: time between looks (s). looks: number of looks N. altitude_m: flight
+    altitude (m). rho_min_m / rho_max_m: step length limits per look (m);
+    rho_max_m = max UAV speed * dt. max_turn_deg: optional limit on the heading change
+    between consecutive steps (degrees), None for no limit.
+    """
+
+    width_m: float
+    height_m: float
+    start_xy: tuple[float, float]
+    mu0_xy: tuple[float, float]
+    sigma_m: float
+    target_velocity_xy_mps: tuple[float, float]
+    looks: int
+    altitude_m: float
+    rho_max_m: float
+    rho_min_m: float = 0.0
+    dt_s: float = 1.0
+    cell_m: float = 1.0
+    max_turn_deg: float | None = None
+    camera: Camera = field(default_factory=Camera)
+
+    def __post_init__(self):
+        self.validate()
+
+    # ------------------------------------------------------------------ checks
+    def validate(self) -> None:
+        """Raise :class:`InvalidParameter` naming the first invalid field."""
+        for name in ("width_m", "height_m", "sigma_m", "dt_s", "cell_m", "altitude_m", "rho_max_m"):
+            v = _finite(name, getattr(self, name))
+            if v <= 0:
+                raise InvalidParameter(name, f"must be positive, got {v}")
+        rmin = _finite("rho_min_m", self.rho_min_m)
+        if rmin < 0 or rmin > self.rho_max_m:
+            raise InvalidParameter("rho_min_m", f"must be in [0, rho_max_m={self.rho_max_m}], got {rmin}")
+        if isinstance(self.looks, bool) or not isinstance(self.looks, int) or not (1 <= self.looks <= MAX_LOOKS):
+            raise InvalidParameter("looks", f"must be an integer in [1, {MAX_LOOKS}], got {self.looks!r}")
+        for name in ("start_xy", "mu0_xy", "target_velocity_xy_mps"):
+            pair = getattr(self, name)
+            if len(pair) != 2:
+                raise InvalidParameter(name, "must be a pair (x, y)")
+            for i, v in enumerate(pair):
+                _finite(f"{name}[{i}]", v)
+        for name in ("start_xy", "mu0_xy"):
+            x, y = getattr(self, name)
+            if not (0 <= x <= self.width_m and 0 <= y <= self.height_m):
+                raise InvalidParameter(
+                    name, f"({x}, {y}) lies outside the search area [0, {self.width_m}] x [0, {self.height_m}]"
+                )
+        if self.max_turn_deg is not None:
+            t = _finite("max_turn_deg", self.max_turn_deg)
+            if not (0 < t <= 180):
+                raise InvalidParameter("max_turn_deg", f"must be in (0, 180] degrees, got {t}")
+        if self.cell_m > min(self.width_m, self.height_m):
+            raise InvalidParameter("cell_m", f"must not exceed the area's shorter side, got {self.cell_m}")
+        footprint_shape(self.camera, self.altitude_m)  # camera + altitude checks
+
+    # --------------------------------------------------------------- derived
+    @property
+    def detection_probability(self) -> float:
+        """P_D, the same for every look of a constant-altitude path."""
+        return detection_probability(self.camera, self.altitude_m)
+
+    @property
+    def footprint(self):
+        return footprint_shape(self.camera, self.altitude_m)
+
+    @property
+    def grid_shape(self) -> tuple[int, int]:
+        """(nx, ny): number of cells along x and y (the last ones may be partial)."""
+        return (math.ceil(self.width_m / self.cell_m - 1e-9), math.ceil(self.height_m / self.cell_m - 1e-9))
+
+    @property
+    def start_heading_rad(self) -> float:
+        """psi_0: heading at the start (rad, CCW from east), facing the last known position."""
+        dx = self.mu0_xy[0] - self.start_xy[0]
+        dy = self.mu0_xy[1] - self.start_xy[1]
+        return math.atan2(dy, dx) if (dx or dy) else 0.0
+
+    def with_(self, **changes) -> "Problem":
+        return replace(self, **changes)
+
+    # --------------------------------------------------------- (de)serialise
+    def to_dict(self) -> dict:
+        """The ``plan.problem`` member: exactly the contract keys, JSON-ready."""
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "camera"}
+        for k in ("start_xy", "mu0_xy", "target_velocity_xy_mps"):
+            d[k] = [float(v) for v in d[k]]
+        d["detection_probability_per_look"] = self.detection_probability
+        d["camera"] = self.camera.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Problem":
+        d = dict(d)
+        d.pop("detection_probability_per_look", None)
+        cam = d.pop("camera", None) or {}
+        for k in ("start_xy", "mu0_xy", "target_velocity_xy_mps"):
+            if k in d:
+                d[k] = tuple(d[k])
+        return cls(camera=Camera(**cam), **d)
