@@ -70,6 +70,12 @@ def gene_bounds(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+def uniform_genes(problem: Problem, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    """Gene vectors drawn uniformly within the bounds: shape (2N,) or (n, 2N)."""
+    lo, hi = gene_bounds(problem)
+    return rng.uniform(lo, hi, size=None if n is None else (n, lo.size))
+
+
 def decode_args(problem: Problem) -> tuple:
     """The scalar arguments of :func:`decode_into` for a problem."""
     max_turn = math.radians(problem.max_turn_deg) if problem.max_turn_deg is not None else -1.0

@@ -43,6 +43,29 @@ def reference_curve(problem: Problem, xs, ys, psis) -> np.ndarray:
     return np.array(curve)
 
 
+def reference_first_detection(problem: Problem, xs, ys, psis) -> np.ndarray:
+    """First-detection probabilities p_1..p_N, each computed on its own.
+
+    p_k = sum over cells of mass * (1 - P_D)**n_{k-1} * P_D * [cell covered at look k]:
+    the target survived the k - 1 earlier looks and is seen at look k.
+    """
+    belief = Belief(problem)
+    mass = belief.grid()
+    cx, cy = np.meshgrid(belief.centres_x(), belief.centres_y())
+    shape = problem.footprint
+    p_d = problem.detection_probability
+    shift_x = problem.target_velocity_xy_mps[0] * problem.dt_s
+    shift_y = problem.target_velocity_xy_mps[1] * problem.dt_s
+    looks_seen = np.zeros(mass.shape, dtype=np.int64)
+    first = []
+    for k in range(1, len(xs)):
+        polygon = footprint_polygon(shape, xs[k], ys[k], psis[k])
+        covered = covered_mask(polygon, cx + k * shift_x, cy + k * shift_y)
+        first.append(float(np.sum(mass[covered] * (1.0 - p_d) ** looks_seen[covered] * p_d)))
+        looks_seen += covered
+    return np.array(first)
+
+
 def reference_fitness(problem: Problem, xs, ys, psis) -> float:
     """J = P_N."""
     c = reference_curve(problem, xs, ys, psis)

@@ -1,6 +1,7 @@
 """Optimisers, selectable by name (``algorithm`` in the CLI and the API)."""
 from __future__ import annotations
 
+from ..camera import InvalidParameter
 from .base import Cancelled, OptimizeResult, Optimizer, Progress
 from .pde import PolarDE
 
@@ -12,7 +13,7 @@ def get_optimizer(name: str) -> type[Optimizer]:
     try:
         return ALGORITHMS[name]
     except KeyError:
-        raise ValueError(f"unknown algorithm {name!r}; choose one of {sorted(ALGORITHMS)}") from None
+        raise InvalidParameter("algorithm", f"unknown algorithm {name!r}; choose one of {sorted(ALGORITHMS)}") from None
 
 
 __all__ = ["ALGORITHMS", "Cancelled", "OptimizeResult", "Optimizer", "Progress", "PolarDE", "get_optimizer"]

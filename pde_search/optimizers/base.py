@@ -15,8 +15,9 @@ from typing import Callable, ClassVar, NamedTuple
 
 import numpy as np
 
+from ..camera import InvalidParameter
 from ..fitness import FastEvaluator
-from ..path import Path, gene_bounds
+from ..path import Path, gene_bounds, uniform_genes
 from ..problem import Problem
 
 
@@ -73,10 +74,10 @@ class Optimizer:
         callback: Callable[[Progress], None] | None = None,
         cancel: Callable[[], bool] | None = None,
     ):
-        if population < 4:
-            raise ValueError("population must be at least 4")
-        if iterations < 0:
-            raise ValueError("iterations must be >= 0")
+        if isinstance(population, bool) or not isinstance(population, int) or population < 4:
+            raise InvalidParameter("population", f"must be an integer >= 4, got {population!r}")
+        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 0:
+            raise InvalidParameter("iterations", f"must be an integer >= 0, got {iterations!r}")
         self.problem = problem
         self.population_size = int(population)
         self.iterations = int(iterations)
@@ -107,7 +108,7 @@ class Optimizer:
         return fit
 
     def random_genes(self, n: int) -> np.ndarray:
-        return self.rng.uniform(self.lower, self.upper, size=(n, self.lower.size))
+        return uniform_genes(self.problem, self.rng, n)
 
     def clip(self, genes: np.ndarray) -> np.ndarray:
         return np.clip(genes, self.lower, self.upper)

@@ -1,0 +1,79 @@
+"""The PDE optimiser (SPEC section 6)."""
+import numba
+import numpy as np
+import pytest
+
+from pde_search.optimizers import ALGORITHMS, Cancelled, PolarDE, get_optimizer
+from pde_search.optimizers.pde import distinct_partners
+from pde_search.path import uniform_genes
+from pde_search.presets import get_preset
+
+
+@pytest.fixture(scope="module")
+def experiment():
+    return get_preset("experiment").problem()
+
+
+def test_paper_defaults(experiment):
+    s = PolarDE(experiment, seed=0)
+    assert s.population_size == 500 and s.iterations == 100
+    assert s.f_range == (0.1, 0.4) and s.crossover == 0.9
+    assert get_optimizer("pde") is PolarDE and "pde" in ALGORITHMS
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        get_optimizer("simplex")
+
+
+def test_partners_are_distinct_and_not_self():
+    idx = distinct_partners(np.random.default_rng(0), 7)
+    for i, row in enumerate(idx):
+        assert len(set(row)) == 3 and i not in row
+
+
+def test_same_seed_same_path_bit_for_bit(experiment):
+    a = PolarDE(experiment, population=40, iterations=8, seed=123).solve()
+    b = PolarDE(experiment, population=40, iterations=8, seed=123).solve()
+    c = PolarDE(experiment, population=40, iterations=8, seed=124).solve()
+    assert a.genes.tobytes() == b.genes.tobytes() and a.fitness == b.fitness
+    assert a.genes.tobytes() != c.genes.tobytes()
+
+
+def test_result_does_not_depend_on_thread_count(experiment):
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = PolarDE(experiment, population=30, iterations=5, seed=9).solve()
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = PolarDE(experiment, population=30, iterations=5, seed=9).solve()
+    finally:
+        numba.set_num_threads(before)
+    assert one.genes.tobytes() == many.genes.tobytes()
+
+
+def test_progress_after_every_iteration_and_monotone(experiment):
+    seen = []
+    res = PolarDE(experiment, population=30, iterations=6, seed=1, callback=seen.append).solve()
+    assert [p.iteration for p in seen] == list(range(7))
+    best = [p.best_fitness for p in seen]
+    assert best == sorted(best) and best[-1] == res.fitness
+    assert [p.evaluations for p in seen] == [30 * (i + 1) for i in range(7)]
+    assert res.evaluations == 30 * 7
+    assert res.history == best
+
+
+def test_cancel_stops_within_one_iteration(experiment):
+    seen = []
+    solver = PolarDE(experiment, population=30, iterations=50, seed=1, callback=seen.append,
+                     cancel=lambda: len(seen) >= 3)
+    with pytest.raises(Cancelled):
+        solver.solve()
+    assert len(seen) == 3 and solver.iteration == 2
+
+
+def test_optimisation_beats_the_initial_population(experiment):
+    res = PolarDE(experiment, population=60, iterations=30, seed=4).solve()
+    rng = np.random.default_rng(4)
+    solver = PolarDE(experiment, population=60, iterations=0, seed=4)
+    random_best = solver.evaluate(uniform_genes(experiment, rng, 60 * 31)).max()
+    assert res.fitness > random_best
+    assert 0 < res.fitness < 1
+    assert res.curve[-1] == res.fitness
