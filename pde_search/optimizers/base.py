@@ -81,7 +81,7 @@ class Optimizer:
         self.problem = problem
         self.population_size = int(population)
         self.iterations = int(iterations)
-        self.seed = int(np.random.SeedSequence().entropy % (2**63)) if seed is None else int(seed)
+        self.seed = int(np.random.SeedSequence().entropy % (2**31)) if seed is None else int(seed)
         self.rng = np.random.default_rng(self.seed)
         self.evaluator = evaluator if evaluator is not None else FastEvaluator(problem)
         self.lower, self.upper = gene_bounds(problem)
