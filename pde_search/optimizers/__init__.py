@@ -3,10 +3,18 @@ from __future__ import annotations
 
 from ..camera import InvalidParameter
 from .base import Cancelled, OptimizeResult, Optimizer, Progress
+from .de import CartesianDE
+from .ga import GA
+from .gsk import GSK
+from .gwo import GWO
+from .patterns import ExpandingSquare, ParallelTrack
 from .pde import PolarDE
+from .pso import PSO
 
 #: name -> optimiser class. Other algorithms register here beside PDE.
-ALGORITHMS: dict[str, type[Optimizer]] = {PolarDE.name: PolarDE}
+ALGORITHMS: dict[str, type[Optimizer]] = {
+    cls.name: cls for cls in (PolarDE, CartesianDE, PSO, GA, GWO, GSK, ParallelTrack, ExpandingSquare)
+}
 
 
 def get_optimizer(name: str) -> type[Optimizer]:
