@@ -78,6 +78,8 @@ class Optimizer:
             raise InvalidParameter("population", f"must be an integer >= 4, got {population!r}")
         if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 0:
             raise InvalidParameter("iterations", f"must be an integer >= 0, got {iterations!r}")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63):
+            raise InvalidParameter("seed", f"must be an integer in [0, 2**63), got {seed!r}")
         self.problem = problem
         self.population_size = int(population)
         self.iterations = int(iterations)
