@@ -122,8 +122,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("export", help="convert a plan GeoJSON into a ground-station or mapping file")
     e.add_argument("plan", help="plan GeoJSON file")
-    e.add_argument("--format", required=True, choices=["plan", "waypoints", "gpx", "kml"])
-    e.add_argument("--autopilot", default="px4", choices=["px4", "ardupilot"])
+    e.add_argument("--format", required=True, choices=["plan", "waypoints", "gpx", "kml"],
+                   help="plan: QGroundControl .plan JSON; waypoints: Mission Planner text (QGC WPL 110); "
+                        "gpx: GPX 1.1 waypoints, route and track; kml: KML 2.2 path, looks and footprints")
+    e.add_argument("--autopilot", default="px4", choices=["px4", "ardupilot"],
+                   help="mission flavour for plan/waypoints: px4 (waypoint yaw, gimbal manager) or "
+                        "ardupilot (home item, CONDITION_YAW per look, DO_MOUNT_CONTROL); default px4")
     e.add_argument("--out", default="-", help="output file (default stdout)")
     e.set_defaults(func=_cmd_export)
     return ap
