@@ -1,0 +1,108 @@
+"""All service settings in one pydantic-settings class (environment prefix ``PDE_``).
+
+``DATABASE_URL`` (no prefix) selects the database; everything else is ``PDE_<NAME>``,
+e.g. ``PDE_API_TOKEN``, ``PDE_PORT``, ``PDE_WORKER_PROCESSES``.
+"""
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+
+from pydantic import AliasChoices, Field, SecretStr, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+DEFAULT_DATABASE_URL = "sqlite:///./data/pde_search.db"
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on (affinity-aware)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - non-Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="PDE_", extra="ignore", populate_by_name=True)
+
+    # --- storage
+    database_url: str = Field(
+        DEFAULT_DATABASE_URL,
+        validation_alias=AliasChoices("DATABASE_URL", "PDE_DATABASE_URL", "database_url"),
+        description="SQLAlchemy URL; default a SQLite file under ./data. "
+        "PostgreSQL: postgresql+psycopg://user@host:5432/db",
+    )
+    sqlite_busy_timeout_s: float = Field(30.0, gt=0, description="SQLite busy timeout (s)")
+
+    # --- API
+    host: str = Field("127.0.0.1", description="bind address of `pde-search serve`")
+    port: int = Field(8000, ge=0, le=65535)
+    api_token: SecretStr = Field(SecretStr(""), description="when set, creating/cancelling/uploading "
+                                 "needs `Authorization: Bearer <token>`")
+    max_body_bytes: int = Field(64 * 1024, ge=1, description="largest accepted request body (bytes) -> 413")
+    compute_budget: float = Field(
+        2.0e10, gt=0,
+        description="largest looks x population x (iterations + 1) x cells per footprint accepted (-> 422)",
+    )
+    iteration_budget: float = Field(
+        2.0e9, gt=0,
+        description="largest looks x population x cells per footprint of one iteration (-> 422); keeps "
+        "every iteration far shorter than the lease",
+    )
+    log_level: str = "info"
+
+    # --- worker / queue
+    worker_processes: int = Field(1, ge=1, description="worker processes started by `python -m worker`")
+    planner_threads: int | None = Field(
+        None, ge=1, description="numba threads per worker process; default cores // worker_processes")
+    lease_s: float = Field(60.0, gt=0, description="job lease (s); renewed every lease_s/3 while running")
+    max_attempts: int = Field(3, ge=1, description="runs of a plan before it is failed")
+    heartbeat_s: float = Field(5.0, gt=0, description="worker heartbeat period (s)")
+    worker_timeout_s: float | None = Field(
+        None, gt=0, description="a worker is alive when its heartbeat is younger than this; default 3 x heartbeat_s")
+    poll_s: float = Field(0.5, gt=0, description="idle worker's queue poll period (s)")
+    progress_interval_s: float = Field(1.0, ge=0, description="progress is written at most this often (s)")
+    cancel_poll_s: float = Field(0.1, ge=0, description="a running plan checks for cancellation at most this often")
+
+    # --- vehicles (MAVLink upload, issue 4)
+    vehicles: str = Field("", description="vehicles the server may talk to: `name=connection;name2=connection2`")
+
+    @model_validator(mode="after")
+    def _derived(self) -> "Settings":
+        if self.planner_threads is None:
+            self.planner_threads = max(1, available_cores() // self.worker_processes)
+        if self.worker_timeout_s is None:
+            self.worker_timeout_s = 3.0 * self.heartbeat_s
+        return self
+
+    @property
+    def token(self) -> str:
+        return self.api_token.get_secret_value()
+
+    def vehicle_map(self) -> dict[str, str]:
+        """``PDE_VEHICLES`` parsed: ``{"solo": "udpout:192.168.1.10:14550", ...}``.
+
+        Entries are separated by ``;`` and split at the first ``=``; blank entries are
+        ignored. Raises ValueError on an entry without a name or a connection.
+        """
+        out: dict[str, str] = {}
+        for entry in self.vehicles.split(";"):
+            entry = entry.strip()
+            if not entry:
+                continue
+            name, sep, conn = entry.partition("=")
+            name, conn = name.strip(), conn.strip()
+            if not sep or not name or not conn:
+                raise ValueError(f"PDE_VEHICLES entry {entry!r} must look like name=connection")
+            out[name] = conn
+        return out
+
+
+@lru_cache(maxsize=1)
+def get_settings() -> Settings:
+    """The process's settings, read once from the environment.
+
+    Use it as a FastAPI dependency (``Depends(get_settings)``): ``create_app(settings)``
+    overrides it so every route of that app sees the app's own settings.
+    """
+    return Settings()
