@@ -1,0 +1,142 @@
+"""One error format for every client error, a 413 for large bodies, and no tracebacks out.
+
+Every 422 has FastAPI's own shape, ``{"detail": [{"loc": [...], "msg": ..., "type": ...}]}``,
+whether pydantic, the request checks in :mod:`app.planning` or the planner core
+(:class:`pde_search.camera.InvalidParameter`) found the problem.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import uuid
+from typing import Any
+
+from fastapi import Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+
+from .schemas import CUSTOM_TAG, PRESET_TAG
+
+log = logging.getLogger(__name__)
+
+
+class RequestInvalid(Exception):
+    """A request that parsed but cannot be planned; ``errors`` are FastAPI-style entries."""
+
+    def __init__(self, errors: list[dict]):
+        super().__init__("; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in errors))
+        self.errors = errors
+
+
+def error(loc: tuple | list, msg: str, type_: str = "value_error", input_: Any = None) -> dict:
+    e = {"type": type_, "loc": list(loc), "msg": msg}
+    if input_ is not None:
+        e["input"] = input_
+    return e
+
+
+def _json_safe(v: Any) -> Any:
+    """Make an error entry JSON-serialisable (NaN/inf inputs, exception objects in ctx)."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else ("NaN" if math.isnan(v) else ("Infinity" if v > 0 else "-Infinity"))
+    if isinstance(v, (str, int, bool)) or v is None:
+        return v
+    if isinstance(v, dict):
+        return {str(k): _json_safe(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_json_safe(x) for x in v]
+    return str(v)
+
+
+def _strip_tag(loc) -> list:
+    loc = list(loc)
+    if len(loc) >= 2 and loc[0] == "body" and loc[1] in (PRESET_TAG, CUSTOM_TAG):
+        del loc[1]
+    return loc
+
+
+def _unprocessable(errors: list[dict]) -> JSONResponse:
+    return JSONResponse(status_code=422, content={"detail": _json_safe(errors)})
+
+
+async def request_validation_handler(request: Request, exc: RequestValidationError) -> JSONResponse:
+    errors = []
+    for e in exc.errors():
+        e = {k: v for k, v in dict(e).items() if k != "url"}
+        e["loc"] = _strip_tag(e.get("loc", ()))
+        errors.append(e)
+    return _unprocessable(errors)
+
+
+async def request_invalid_handler(request: Request, exc: RequestInvalid) -> JSONResponse:
+    return _unprocessable(exc.errors)
+
+
+async def unhandled_handler(request: Request, exc: Exception) -> JSONResponse:
+    """Any unexpected error: log it with an id, tell the client only the id."""
+    error_id = uuid.uuid4().hex[:12]
+    log.error("unhandled error %s on %s %s", error_id, request.method, request.url.path, exc_info=exc)
+    return JSONResponse(status_code=500, content={"detail": "internal server error", "error_id": error_id})
+
+
+class BodySizeLimit:
+    """Pure ASGI middleware: 413 for bodies over ``max_bytes``.
+
+    Checks the Content-Length header first, then counts the streamed bytes (chunked
+    uploads, lying headers) while buffering the body, which it replays to the app.
+    """
+
+    def __init__(self, app, max_bytes: int):
+        self.app = app
+        self.max_bytes = int(max_bytes)
+
+    async def _reject(self, send, size_hint: str) -> None:
+        body = json.dumps({"detail": f"request body too large: {size_hint} exceeds the limit of "
+                                     f"{self.max_bytes} bytes (PDE_MAX_BODY_BYTES)"}).encode()
+        await send({"type": "http.response.start", "status": 413,
+                    "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
+                                (b"connection", b"close")]})
+        await send({"type": "http.response.body", "body": body})
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        headers = dict(scope.get("headers") or [])
+        length = headers.get(b"content-length")
+        if length is not None:
+            try:
+                n = int(length)
+            except ValueError:
+                n = -1
+            if n > self.max_bytes:
+                await self._reject(send, f"Content-Length {n}")
+                return
+        elif b"transfer-encoding" not in headers:
+            await self.app(scope, receive, send)  # no body
+            return
+        chunks, total = [], 0
+        while True:
+            message = await receive()
+            if message["type"] == "http.disconnect":
+                return
+            chunk = message.get("body", b"")
+            total += len(chunk)
+            if total > self.max_bytes:
+                await self._reject(send, f"more than {self.max_bytes} bytes received")
+                return
+            chunks.append(chunk)
+            if not message.get("more_body", False):
+                break
+        body = b"".join(chunks)
+        replayed = False
+
+        async def replay():
+            nonlocal replayed
+            if not replayed:
+                replayed = True
+                return {"type": "http.request", "body": body, "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send)

@@ -1,0 +1,1 @@
+"""API routers; app.main includes each (and app.routes.mission when it exists)."""

@@ -1,0 +1,216 @@
+"""Request and response schemas of the API (pydantic), kept apart from the tables.
+
+Every request model is strict (JSON types only: no "30" for 30, no true for 1),
+rejects unknown fields (a typo is an error, not a silently ignored field) and rejects
+NaN and infinities. Defaults are the paper's (field experiment, SPEC section 7).
+"""
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag
+
+from pde_search.problem import MAX_LOOKS
+
+MAX_SIDE_M = 100_000.0
+MAX_POPULATION = 10_000
+MAX_ITERATIONS = 10_000
+MAX_SEED = 2**63 - 1
+
+
+class RequestModel(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
+
+
+class LatLon(RequestModel):
+    lat: float = Field(ge=-90, le=90, description="latitude, degrees WGS84")
+    lon: float = Field(ge=-180, le=180, description="longitude, degrees WGS84")
+
+
+class SearchArea(RequestModel):
+    """Either ``center`` + ``width_m`` + ``height_m``, or ``bbox``."""
+
+    center: LatLon | None = Field(None, description="centre of a width_m x height_m rectangle")
+    width_m: float | None = Field(None, gt=0, le=MAX_SIDE_M, description="east-west side (m)")
+    height_m: float | None = Field(None, gt=0, le=MAX_SIDE_M, description="north-south side (m)")
+    bbox: list[float] | None = Field(None, min_length=4, max_length=4,
+                                     description="[min_lon, min_lat, max_lon, max_lat], degrees")
+
+
+class Target(RequestModel):
+    speed_mps: float = Field(0.0, ge=0, le=100, description="target drift speed (m/s)")
+    course_deg: float = Field(0.0, ge=-360, le=360, description="compass course, degrees clockwise from north")
+    sigma_m: float | None = Field(None, gt=0, description="belief standard deviation (m); "
+                                  "default 25% of the area's shorter side")
+    area_m2: float = Field(0.25, gt=0, description="target area seen from above (m^2)")
+
+
+class UAV(RequestModel):
+    start: LatLon = Field(description="take-off / start position; must lie inside the search area")
+    altitude_m: float = Field(6.5, gt=0, le=10_000, description="flight altitude above ground (m)")
+    max_speed_mps: float = Field(5.0, gt=0, le=200, description="largest ground speed (m/s)")
+    min_speed_mps: float = Field(0.0, ge=0, le=200, description="smallest ground speed (m/s)")
+    max_turn_deg: float | None = Field(None, gt=0, le=180, description="largest heading change per look "
+                                       "(degrees); none by default")
+
+
+class CameraSpec(RequestModel):
+    hfov_deg: float = Field(80.0, gt=0, lt=180, description="horizontal field of view (degrees)")
+    vfov_deg: float = Field(60.0, gt=0, lt=180, description="vertical field of view (degrees)")
+    tilt_deg: float = Field(30.0, ge=0, lt=90, description="gimbal tilt from nadir (degrees); "
+                            "tilt_deg + vfov_deg/2 must be < 90")
+    ttp: float = Field(47.327, gt=0, description="NVESD target task performance")
+    v50: float = Field(2.7, gt=0, description="NVESD cycles for 50% detection")
+
+
+class OptimizerSpec(RequestModel):
+    algorithm: str = Field("pde", min_length=1, max_length=64,
+                           description="one of pde_search.optimizers.ALGORITHMS (see GET /scenarios)")
+    population: int = Field(500, ge=4, le=MAX_POPULATION)
+    iterations: int = Field(100, ge=0, le=MAX_ITERATIONS)
+    seed: int | None = Field(None, ge=0, le=MAX_SEED, description="random seed; drawn and recorded if omitted")
+
+
+class Grid(RequestModel):
+    cell_m: float = Field(1.0, gt=0, le=1000, description="belief grid cell side (m)")
+
+
+class CustomPlanRequest(RequestModel):
+    """A search described by coordinates."""
+
+    name: str | None = Field(None, max_length=200)
+    last_known: LatLon = Field(description="last known position of the missing person")
+    search_area: SearchArea
+    target: Target = Field(default_factory=Target)
+    uav: UAV
+    camera: CameraSpec = Field(default_factory=CameraSpec)
+    looks: int = Field(30, ge=1, le=MAX_LOOKS, description="number of looks N")
+    dt_s: float = Field(1.0, gt=0, le=3600, description="time between looks (s)")
+    optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
+    grid: Grid = Field(default_factory=Grid)
+
+
+def _scenario_name(v: Any) -> Any:
+    return str(v) if isinstance(v, int) and not isinstance(v, bool) else v
+
+
+class PresetPlanRequest(RequestModel):
+    """One of the paper's scenarios ("1".."6") or its field experiment ("experiment")."""
+
+    name: str | None = Field(None, max_length=200)
+    scenario: Annotated[str, BeforeValidator(_scenario_name)] = Field(
+        min_length=1, max_length=32, description="preset name, see GET /scenarios")
+    sigma_fraction: float | None = Field(None, gt=0, le=10, description="belief sigma as a fraction of the "
+                                         "map side (preset default if omitted)")
+    optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
+    grid: Grid = Field(default_factory=Grid)
+
+
+#: tags of the two request shapes (FastAPI puts them into error locations; app.errors strips them)
+PRESET_TAG, CUSTOM_TAG = "PresetPlanRequest", "CustomPlanRequest"
+
+
+def _request_kind(v: Any) -> str:
+    return PRESET_TAG if isinstance(v, dict) and "scenario" in v else CUSTOM_TAG
+
+
+PlanRequest = Annotated[
+    Union[Annotated[PresetPlanRequest, Tag(PRESET_TAG)], Annotated[CustomPlanRequest, Tag(CUSTOM_TAG)]],
+    Discriminator(_request_kind),
+]
+
+
+# ------------------------------------------------------------------ responses
+class Links(BaseModel):
+    self: str
+    geojson: str
+    cancel: str
+
+
+class PlanCreated(BaseModel):
+    id: str
+    status: str
+    links: Links
+
+
+class ProgressView(BaseModel):
+    iteration: int | None = Field(description="last reported iteration (0 = initial population)")
+    iterations: int
+    best_detection_probability: float | None
+    updated_at: datetime | None
+
+
+class ResultSummary(BaseModel):
+    detection_probability: float = Field(description="J = P_N, cumulative detection probability after the last look")
+    cumulative_detection: list[float] = Field(description="P_1..P_N")
+    elapsed_s: float
+    evaluations: int
+    algorithm: str
+    seed: int
+    looks: int
+
+
+class UploadView(BaseModel):
+    id: int
+    created_at: datetime
+    vehicle: str
+    autopilot: str
+    items: int
+    result: str
+    detail: str | None
+
+
+class AttemptView(BaseModel):
+    attempt: int
+    worker: str
+    started_at: datetime
+    ended_at: datetime | None
+    outcome: str
+    error: str | None
+
+
+class PlanSummary(BaseModel):
+    id: str
+    name: str | None
+    status: Literal["queued", "running", "succeeded", "failed", "cancelled"]
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    attempts: int
+    progress: ProgressView
+    detection_probability: float | None
+    links: Links
+
+
+class PlanView(PlanSummary):
+    max_attempts: int
+    cancel_requested: bool
+    request: dict
+    problem: dict
+    result: ResultSummary | None
+    error: str | None
+    uploads: list[UploadView]
+    attempt_log: list[AttemptView]
+
+
+class PlanList(BaseModel):
+    items: list[PlanSummary]
+    total: int
+    limit: int
+    offset: int
+
+
+class WorkerView(BaseModel):
+    id: str
+    state: str
+    plan_id: str | None
+    threads: int
+    heartbeat_age_s: float
+
+
+class Health(BaseModel):
+    status: Literal["ok", "degraded"]
+    database: str
+    workers: list[WorkerView]
+    queue: dict[str, int]

@@ -1,0 +1,149 @@
+"""Plans, uploads and workers as the API sees them (no HTTP here; routes stay thin)."""
+from __future__ import annotations
+
+import uuid
+from datetime import timedelta
+
+from sqlalchemy import func, select, update
+from sqlalchemy.orm import Session
+
+from .models import (CANCELLED, FINISHED, QUEUED, RUNNING, SUCCEEDED, AttemptRow, PlanRow, UploadRow, WorkerRow,
+                     utcnow)
+from .planning import JobSpec
+
+plans = PlanRow.__table__
+
+
+class PlanNotFound(LookupError):
+    def __init__(self, plan_id: str):
+        super().__init__(f"no plan with id {plan_id!r}")
+        self.plan_id = plan_id
+
+
+class PlanNotFinished(Exception):
+    def __init__(self, plan_id: str, status: str):
+        what = "has no result yet" if status not in FINISHED else "has no result"
+        super().__init__(f"plan {plan_id} is {status} and {what}; its GeoJSON exists once it has succeeded")
+        self.plan_id, self.status = plan_id, status
+
+
+def new_plan_id() -> str:
+    return uuid.uuid4().hex
+
+
+def create_plan(db: Session, spec: JobSpec, *, max_attempts: int) -> PlanRow:
+    now = utcnow()
+    row = PlanRow(
+        id=new_plan_id(), name=spec.name, status=QUEUED, created_at=now, updated_at=now,
+        request=spec.request, problem=spec.problem.to_dict(), frame=spec.frame.to_dict(),
+        algorithm=spec.algorithm, population=spec.population, iterations=spec.iterations, seed=spec.seed,
+        attempts=0, failures=0, max_attempts=max_attempts, cancel_requested=False,
+    )
+    db.add(row)
+    db.commit()
+    return row
+
+
+def get_plan(db: Session, plan_id: str) -> PlanRow:
+    row = db.get(PlanRow, plan_id)
+    if row is None:
+        raise PlanNotFound(plan_id)
+    return row
+
+
+def list_plans(db: Session, *, status: str | None, limit: int, offset: int) -> tuple[list[PlanRow], int]:
+    q = select(PlanRow)
+    n = select(func.count()).select_from(PlanRow)
+    if status:
+        q, n = q.where(PlanRow.status == status), n.where(PlanRow.status == status)
+    rows = db.scalars(q.order_by(PlanRow.created_at.desc(), PlanRow.id.desc()).limit(limit).offset(offset)).all()
+    return list(rows), int(db.scalar(n))
+
+
+def cancel_plan(db: Session, plan_id: str) -> PlanRow:
+    """A queued plan is cancelled at once; a running one is flagged and its worker stops it."""
+    get_plan(db, plan_id)
+    now = utcnow()
+    done = db.execute(
+        update(plans).where(plans.c.id == plan_id, plans.c.status == QUEUED)
+        .values(status=CANCELLED, finished_at=now, updated_at=now, error="cancelled before it ran")
+    ).rowcount
+    if not done:
+        db.execute(update(plans).where(plans.c.id == plan_id, plans.c.status == RUNNING)
+                   .values(cancel_requested=True, updated_at=now))
+    db.commit()
+    db.expire_all()
+    return get_plan(db, plan_id)
+
+
+def finished_geojson(db: Session, plan_id: str) -> str:
+    """The stored GeoJSON text of a succeeded plan."""
+    row = db.execute(select(PlanRow.status, PlanRow.result_geojson).where(PlanRow.id == plan_id)).first()
+    if row is None:
+        raise PlanNotFound(plan_id)
+    if row.status != SUCCEEDED or row.result_geojson is None:
+        raise PlanNotFinished(plan_id, row.status)
+    return row.result_geojson
+
+
+def record_upload(db: Session, plan_id: str, *, vehicle: str, autopilot: str, items: int, result: str,
+                  detail: str | None) -> UploadRow:
+    """Record a mission upload of ``plan_id`` (listed by GET /plans/{id} under ``uploads``)."""
+    get_plan(db, plan_id)
+    row = UploadRow(plan_id=plan_id, created_at=utcnow(), vehicle=vehicle, autopilot=autopilot, items=int(items),
+                    result=result, detail=detail)
+    db.add(row)
+    db.commit()
+    return row
+
+
+def uploads_of(db: Session, plan_id: str) -> list[UploadRow]:
+    return list(db.scalars(select(UploadRow).where(UploadRow.plan_id == plan_id).order_by(UploadRow.id)))
+
+
+def attempts_of(db: Session, plan_id: str) -> list[AttemptRow]:
+    return list(db.scalars(select(AttemptRow).where(AttemptRow.plan_id == plan_id).order_by(AttemptRow.attempt)))
+
+
+def live_workers(db: Session, timeout_s: float) -> list[WorkerRow]:
+    since = utcnow() - timedelta(seconds=timeout_s)
+    return list(db.scalars(select(WorkerRow).where(WorkerRow.heartbeat_at >= since).order_by(WorkerRow.id)))
+
+
+def queue_counts(db: Session) -> dict[str, int]:
+    rows = db.execute(select(PlanRow.status, func.count()).group_by(PlanRow.status)).all()
+    return {status: int(n) for status, n in rows}
+
+
+# ------------------------------------------------------------------- views
+def links(plan_id: str, root: str = "") -> dict:
+    base = f"{root}/plans/{plan_id}"
+    return {"self": base, "geojson": f"{base}.geojson", "cancel": f"{base}/cancel"}
+
+
+def _progress(row: PlanRow) -> dict:
+    return {"iteration": row.progress_iteration, "iterations": row.iterations,
+            "best_detection_probability": row.progress_best, "updated_at": row.progress_at}
+
+
+def plan_summary(row: PlanRow, root: str = "") -> dict:
+    return {
+        "id": row.id, "name": row.name, "status": row.status, "created_at": row.created_at,
+        "started_at": row.started_at, "finished_at": row.finished_at, "attempts": row.attempts,
+        "progress": _progress(row),
+        "detection_probability": (row.result_summary or {}).get("detection_probability"),
+        "links": links(row.id, root),
+    }
+
+
+def plan_view(db: Session, row: PlanRow, root: str = "") -> dict:
+    view = plan_summary(row, root)
+    view.update(
+        max_attempts=row.max_attempts, cancel_requested=row.cancel_requested, request=row.request,
+        problem=row.problem, result=row.result_summary, error=row.error,
+        uploads=[{"id": u.id, "created_at": u.created_at, "vehicle": u.vehicle, "autopilot": u.autopilot,
+                  "items": u.items, "result": u.result, "detail": u.detail} for u in uploads_of(db, row.id)],
+        attempt_log=[{"attempt": a.attempt, "worker": a.worker, "started_at": a.started_at, "ended_at": a.ended_at,
+                      "outcome": a.outcome, "error": a.error} for a in attempts_of(db, row.id)],
+    )
+    return view
