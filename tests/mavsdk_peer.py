@@ -25,6 +25,11 @@ import time
 from contextlib import contextmanager
 
 os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+# if mavutil was imported before MAVLINK20 was set, it still holds the MAVLink 1 dialect,
+# which mavwp would then mix with MAVLink 2 message signatures: load the v2 dialect now
+mavutil.set_dialect("common")
 
 from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
