@@ -1,0 +1,189 @@
+"""Mission files and MAVLink upload of a finished plan (issue 4).
+
+- ``GET /plans/{id}/mission.plan`` (QGroundControl), ``/mission.waypoints`` (Mission
+  Planner), ``/path.gpx``, ``/path.kml``; query parameters ``autopilot`` (px4 |
+  ardupilot), ``rtl``, ``hold_s``, ``takeoff``, ``speed_mps`` shape the two mission
+  files (see :mod:`pde_search.mission`). 404 unknown plan, 409 not finished.
+- ``POST /plans/{id}/upload`` with ``{"vehicle": "<name>", "autopilot": "px4"}``: the
+  vehicle is one of the names the operator configured in ``PDE_VEHICLES``; a request
+  can never give an address, port or path (unknown fields are rejected). Needs the API
+  token when one is set. The blocking MAVLink transfer runs in a worker thread, so the
+  event loop keeps serving. 404 unknown vehicle, 409 an upload to that vehicle is
+  already running, 504 the vehicle does not answer within ``timeout_s``, 502 the
+  vehicle rejected the mission (the MISSION_ACK's MAV_MISSION_RESULT is named) or the
+  connection could not be opened. Every attempt is recorded on the plan (``uploads``
+  in GET /plans/{id}).
+"""
+from __future__ import annotations
+
+import re
+import threading
+from typing import Literal
+
+from fastapi import APIRouter, Depends, HTTPException, Query
+from fastapi.responses import JSONResponse, Response
+from pydantic import Field
+from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
+
+from pde_search.camera import InvalidParameter
+from pde_search.export import EXTENSIONS, render
+from pde_search.mavlink_upload import MissionRejected, VehicleNotResponding, upload_mission
+from pde_search.mission import build_mission
+
+from .. import store
+from ..deps import get_db, get_finished_plan_geojson, require_token
+from ..errors import RequestInvalid, error
+from ..schemas import RequestModel
+from ..settings import Settings, get_settings
+
+router = APIRouter(tags=["mission"])
+
+Autopilot = Literal["px4", "ardupilot"]
+MISSION_OPTIONS = ("rtl", "hold_s", "takeoff", "speed_mps")
+#: how long the whole upload may take at most (s); the request's timeout_s is capped to it
+MAX_UPLOAD_TIMEOUT_S = 120.0
+
+_busy: set[str] = set()
+_busy_lock = threading.Lock()
+
+
+def mission_options(
+    autopilot: Autopilot = Query("px4", description="mission flavour: px4 or ardupilot"),
+    rtl: bool = Query(True, description="end with return-to-launch"),
+    hold_s: float = Query(0.0, ge=0, le=3600, allow_inf_nan=False, description="hold time at every look (s)"),
+    takeoff: bool = Query(True, description="start with a takeoff item (multirotor)"),
+    speed_mps: float | None = Query(None, gt=0, le=100, allow_inf_nan=False,
+                                    description="ground speed; default the plan's longest step / dt"),
+) -> dict:
+    return {"autopilot": autopilot, "rtl": rtl, "hold_s": hold_s, "takeoff": takeoff, "speed_mps": speed_mps}
+
+
+def _invalid(exc: InvalidParameter, where: str) -> RequestInvalid:
+    loc = (where, exc.field) if exc.field in MISSION_OPTIONS + ("autopilot",) else ("plan", exc.field)
+    return RequestInvalid([error(loc, exc.reason)])
+
+
+def _filename(plan_id: str, stem: str, fmt: str) -> str:
+    safe = re.sub(r"[^A-Za-z0-9_-]", "_", plan_id)[:64]
+    return f"pde-{safe}-{stem}{EXTENSIONS[fmt]}"
+
+
+def _file(doc: dict, plan_id: str, fmt: str, stem: str, options: dict) -> Response:
+    opts = dict(options)
+    autopilot = opts.pop("autopilot")
+    try:
+        content, media_type = render(doc, fmt, autopilot=autopilot, **opts)
+    except InvalidParameter as exc:
+        raise _invalid(exc, "query") from None
+    return Response(content=content, media_type=media_type,
+                    headers={"Content-Disposition": f'attachment; filename="{_filename(plan_id, stem, fmt)}"'})
+
+
+_FILE_RESPONSES = {404: {"description": "no such plan"}, 409: {"description": "the plan has not succeeded (yet)"},
+                   422: {"description": "bad query parameter"}}
+
+
+@router.get("/plans/{plan_id}/mission.plan", response_class=Response, summary="QGroundControl mission (.plan)",
+            responses={200: {"content": {"application/json": {}}}, **_FILE_RESPONSES})
+def get_qgc_plan(plan_id: str, doc: dict = Depends(get_finished_plan_geojson), options=Depends(mission_options)):
+    return _file(doc, plan_id, "plan", "mission", options)
+
+
+@router.get("/plans/{plan_id}/mission.waypoints", response_class=Response,
+            summary="Mission Planner mission (.waypoints, QGC WPL 110)",
+            responses={200: {"content": {"text/plain": {}}}, **_FILE_RESPONSES})
+def get_waypoints(plan_id: str, doc: dict = Depends(get_finished_plan_geojson), options=Depends(mission_options)):
+    return _file(doc, plan_id, "waypoints", "mission", options)
+
+
+@router.get("/plans/{plan_id}/path.gpx", response_class=Response, summary="The path as GPX 1.1",
+            responses={200: {"content": {"application/gpx+xml": {}}}, **_FILE_RESPONSES})
+def get_gpx(plan_id: str, doc: dict = Depends(get_finished_plan_geojson), options=Depends(mission_options)):
+    return _file(doc, plan_id, "gpx", "path", options)
+
+
+@router.get("/plans/{plan_id}/path.kml", response_class=Response, summary="The path, looks and footprints as KML",
+            responses={200: {"content": {"application/vnd.google-earth.kml+xml": {}}}, **_FILE_RESPONSES})
+def get_kml(plan_id: str, doc: dict = Depends(get_finished_plan_geojson), options=Depends(mission_options)):
+    return _file(doc, plan_id, "kml", "path", options)
+
+
+class UploadRequest(RequestModel):
+    vehicle: str = Field(min_length=1, max_length=100, description="a vehicle name configured in PDE_VEHICLES")
+    autopilot: Autopilot = Field("px4", description="mission flavour: px4 or ardupilot")
+    rtl: bool = Field(True, description="end with return-to-launch")
+    hold_s: float = Field(0.0, ge=0, le=3600, description="hold time at every look (s)")
+    takeoff: bool = Field(True, description="start with a takeoff item (multirotor)")
+    speed_mps: float | None = Field(None, gt=0, le=100, description="ground speed; default longest step / dt")
+    timeout_s: float = Field(30.0, ge=1, le=MAX_UPLOAD_TIMEOUT_S,
+                             description="overall deadline of the upload (s), heartbeat wait included")
+
+
+def _claim(vehicle: str) -> bool:
+    with _busy_lock:
+        if vehicle in _busy:
+            return False
+        _busy.add(vehicle)
+        return True
+
+
+def _release(vehicle: str) -> None:
+    with _busy_lock:
+        _busy.discard(vehicle)
+
+
+@router.post("/plans/{plan_id}/upload", dependencies=[Depends(require_token)],
+             summary="Upload the plan's mission to a configured vehicle over MAVLink",
+             responses={401: {}, 403: {}, 404: {"description": "no such plan or vehicle"},
+                        409: {"description": "plan not finished, or an upload to this vehicle is running"},
+                        422: {}, 502: {"description": "the vehicle rejected the mission (reason named) or the "
+                                                      "connection could not be opened"},
+                        504: {"description": "the vehicle did not answer before the deadline"}})
+async def upload(plan_id: str, body: UploadRequest, doc: dict = Depends(get_finished_plan_geojson),
+                 db: Session = Depends(get_db), settings: Settings = Depends(get_settings)):
+    try:
+        vehicles = settings.vehicle_map()
+    except ValueError as exc:
+        raise HTTPException(503, f"vehicle configuration (PDE_VEHICLES) is invalid: {exc}") from None
+    connection = vehicles.get(body.vehicle)
+    if connection is None:
+        known = ", ".join(sorted(vehicles)) or "none configured (PDE_VEHICLES)"
+        raise HTTPException(404, f"unknown vehicle {body.vehicle!r}; vehicles: {known}")
+    try:
+        items = build_mission(doc, autopilot=body.autopilot, rtl=body.rtl, hold_s=body.hold_s,
+                              takeoff=body.takeoff, speed_mps=body.speed_mps)
+    except InvalidParameter as exc:
+        raise _invalid(exc, "body") from None
+
+    if not _claim(body.vehicle):
+        raise HTTPException(409, f"an upload to vehicle {body.vehicle!r} is already running")
+    try:
+        report = await run_in_threadpool(upload_mission, items, connection, timeout_s=body.timeout_s,
+                                         heartbeat_timeout_s=min(10.0, body.timeout_s))
+    except VehicleNotResponding as exc:
+        status, result, detail, extra = 504, "not_responding", _hide(str(exc), connection, body.vehicle), {}
+    except MissionRejected as exc:
+        status, result, detail, extra = 502, "rejected", f"vehicle rejected the mission: {exc.reason}", \
+            {"reason": exc.reason}
+    except OSError as exc:  # the connection could not be opened (port in use, no such device)
+        status, result, detail, extra = 502, "error", f"could not open the connection to vehicle " \
+            f"{body.vehicle!r}: {exc.strerror or exc.__class__.__name__}", {}
+    else:
+        status, result, detail, extra = 200, "accepted", report.result, {}
+    finally:
+        _release(body.vehicle)
+
+    await run_in_threadpool(store.record_upload, db, plan_id, vehicle=body.vehicle, autopilot=body.autopilot,
+                            items=len(items), result=result, detail=detail)
+    if status != 200:
+        return JSONResponse(status_code=status, content={"detail": detail, "result": result, **extra})
+    return {"plan_id": plan_id, "vehicle": body.vehicle, "autopilot": body.autopilot, "result": result,
+            "items": len(items), "ack": report.result, "elapsed_s": round(report.elapsed_s, 3),
+            "items_sent": report.items_sent, "resent": report.resent,
+            "vehicle_system": report.vehicle_system, "vehicle_component": report.vehicle_component}
+
+
+def _hide(message: str, connection: str, name: str) -> str:
+    """The operator's connection string stays on the server: name the vehicle instead."""
+    return message.replace(f"on {connection}", f"from vehicle {name!r}").replace(connection, repr(name))
