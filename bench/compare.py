@@ -320,6 +320,30 @@ def write_report(rows: list[dict], out: Path, suffix: str, seeds_planned: int, b
                 if rel:
                     add(f"- sigma0 = {int(level * 100)} %: PDE vs {LABEL[m]}: "
                         + ", ".join(f"s{s} {r:+.1f} %" for s, r in rel) + ".")
+        # two measured hints at why, from the stored histories and genes
+        from pde_search.path import Path as GenePath
+
+        gains, speeds = [], []
+        for s in done_s:
+            rs = main.get((s, ms, "pde"), [])
+            problem = get_preset(s).problem(sigma_fraction=MAIN_SIGMA)
+            g = [np.array(r["history"].split(), dtype=float) for r in rs]
+            g = [h for h in g if h.size > 11]
+            if g:
+                gains.append(f"s{s} {np.mean([(h[-1] / h[-11] - 1) * 100 for h in g]):+.1f} %")
+            steps = []
+            for r in rs:
+                p = GenePath.from_genes(problem, np.array(r["genes"].split(), dtype=float))
+                steps.append(np.hypot(np.diff(p.xs), np.diff(p.ys)).mean())
+            speeds.append(f"s{s} {np.mean(steps):.1f} m")
+        if gains:
+            add("- Gain of PDE's best J over the last 10 of its "
+                f"{iters} iterations (mean over seeds; > 0 means still improving when the budget ends): "
+                f"{', '.join(gains)}.")
+        rho = get_preset(scenarios[0]).problem().rho_max_m
+        add(f"- Mean step length of PDE's returned paths (the limit is {rho:g} m per look, which the patterns "
+            f"fly at): {', '.join(speeds)}. Uniform initial genes give random walks of mean step "
+            f"{rho / 2:g} m around the start; the patterns fly straight at full speed to the drifted datum.")
         add("- The paper reports PDE best on 5 of 6 scenarios (GSK best on scenario 4) with its own fitness; the "
             "lines above are the same comparison on the exact probability, with our implementations of the rivals "
             "(update rules and parameter interpretations documented in `pde_search/optimizers/*.py`).")
