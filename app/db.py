@@ -78,9 +78,9 @@ def _alembic_config(connection):
 
 def migrate(engine: Engine) -> None:
     """Bring the database schema to the newest migration (idempotent, concurrency-safe)."""
+    logging.getLogger("alembic").setLevel(logging.WARNING)  # (its INFO lines are noise at every start)
     from alembic import command
 
-    logging.getLogger("alembic").setLevel(logging.WARNING)
     path = sqlite_path(str(engine.url))
     lock = _file_lock(path + ".migrate.lock") if path else contextlib.nullcontext()
     with lock, engine.begin() as conn:

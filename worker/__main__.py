@@ -15,33 +15,9 @@ import signal
 import sys
 import time
 
+from worker.runner import child_main, run_one, settings_with, setup_logging
+
 log = logging.getLogger("worker")
-
-
-def _settings(overrides: dict):
-    from app.settings import Settings
-
-    return Settings(**overrides)
-
-
-def _setup_logging(level: str) -> None:
-    logging.basicConfig(level=level.upper(), stream=sys.stderr,
-                        format="%(asctime)s %(levelname)s %(name)s[%(process)d]: %(message)s")
-
-
-def _run_one(overrides: dict, parent_pid: int | None, level: str) -> int:
-    """Worker loop in this process, stopped gracefully by SIGTERM/SIGINT."""
-    from worker.runner import Worker
-
-    _setup_logging(level)
-    w = Worker(_settings(overrides), parent_pid=parent_pid)
-    signal.signal(signal.SIGTERM, w.request_stop)
-    signal.signal(signal.SIGINT, w.request_stop)
-    return w.run()
-
-
-def _child(overrides: dict, parent_pid: int, level: str) -> None:  # multiprocessing target
-    sys.exit(_run_one(overrides, parent_pid, level))
 
 
 def supervise(overrides: dict, processes: int, level: str, parent_pid: int | None = None) -> int:
@@ -56,7 +32,8 @@ def supervise(overrides: dict, processes: int, level: str, parent_pid: int | Non
     signal.signal(signal.SIGINT, stop)
 
     def start(i: int):
-        p = ctx.Process(target=_child, args=(overrides, os.getpid(), level), name=f"pde-worker-{i}")
+        # the target lives in worker.runner: spawn cannot re-import a -m __main__ module
+        p = ctx.Process(target=child_main, args=(overrides, os.getpid(), level), name=f"pde-worker-{i}")
         p.start()
         log.info("supervisor: started worker process %d (pid %d)", i, p.pid)
         return p, time.monotonic()
@@ -110,9 +87,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.threads < 1:
             ap.error("--threads must be >= 1")
         overrides["planner_threads"] = args.threads
-    settings = _settings(overrides)
+    settings = settings_with(overrides)
     level = args.log_level or settings.log_level
-    _setup_logging(level)
+    setup_logging(level)
 
     from app.db import make_engine, migrate
 
@@ -120,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     migrate(engine)
     engine.dispose()
     if settings.worker_processes == 1:
-        return _run_one(overrides, args.parent_pid, level)
+        return run_one(overrides, args.parent_pid, level)
     return supervise(overrides, settings.worker_processes, level, args.parent_pid)
 
 

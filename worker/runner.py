@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 import logging
 import os
+import signal
+import sys
 import threading
 import time
 
@@ -232,3 +234,28 @@ class Worker:
             return status
         log.warning("worker %s: plan %s stopped: lease lost to another worker", self.id, job.id)
         return None
+
+
+# ------------------------------------------------------------ process entry points
+def settings_with(overrides: dict) -> Settings:
+    """Settings from the environment with command-line overrides."""
+    return Settings(**overrides)
+
+
+def setup_logging(level: str) -> None:
+    logging.basicConfig(level=level.upper(), stream=sys.stderr,
+                        format="%(asctime)s %(levelname)s %(name)s[%(process)d]: %(message)s")
+
+
+def run_one(overrides: dict, parent_pid: int | None, level: str) -> int:
+    """The worker loop in this process, stopped gracefully by SIGTERM or SIGINT."""
+    setup_logging(level)
+    w = Worker(settings_with(overrides), parent_pid=parent_pid)
+    signal.signal(signal.SIGTERM, w.request_stop)
+    signal.signal(signal.SIGINT, w.request_stop)
+    return w.run()
+
+
+def child_main(overrides: dict, parent_pid: int, level: str) -> None:
+    """Entry point of a supervised worker process (multiprocessing, spawn)."""
+    sys.exit(run_one(overrides, parent_pid, level))
