@@ -210,13 +210,16 @@ def write_report(rows: list[dict], out: Path, suffix: str, seeds_planned: int, b
     # completeness
     counts = {m: [len(main.get((s, ms, m), [])) for s in scenarios] for m in methods}
     allc = [c for v in counts.values() for c in v]
-    complete = min(allc) if allc else 0
+    sig_methods0 = [m for m in SIGMA_METHODS if m in methods]
+    sigc = [len(sig.get((s, f"{lv:.2f}", m), [])) for s in scenarios for lv in SIGMA_LEVELS for m in sig_methods0]
+    complete = min(allc + sigc) if allc else 0
     if complete >= seeds_planned:
-        add(f"**Status: complete** — {seeds_planned} seeds in every cell of Tables 3/4.")
+        add(f"**Status: complete** — {seeds_planned} seeds in every cell of Tables 1, 3 and 4.")
     else:
-        add(f"**Status: partial** — planned {seeds_planned} seeds per cell; completed per cell: min {min(allc)}, "
-            f"max {max(allc)} (Tables 3/4). Cells with fewer than {seeds_planned} seeds show their n. "
-            "The run is resumable and will fill the rest.")
+        add(f"**Status: partial** — planned {seeds_planned} seeds per cell; completed per cell: Tables 3/4 min "
+            f"{min(allc)}, max {max(allc)}; Table 1 (sigma0 10 % / 25 %) min {min(sigc, default=0)}, max "
+            f"{max(sigc, default=0)}. Cells with fewer than {seeds_planned} seeds show their n. The run is "
+            "resumable (`bench/compare.py` skips runs already in the CSV) and fills the rest seed by seed.")
     add("")
     add("Seeds completed per cell (Tables 3/4, sigma0 = 50 %):")
     add("")
