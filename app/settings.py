@@ -56,7 +56,7 @@ class Settings(BaseSettings):
     planner_threads: int | None = Field(
         None, ge=1, description="numba threads per worker process; default cores // worker_processes")
     lease_s: float = Field(60.0, gt=0, description="job lease (s); renewed every lease_s/3 while running")
-    max_attempts: int = Field(3, ge=1, description="runs of a plan before it is failed")
+    max_attempts: int = Field(3, ge=1, description="failed runs (error or lost lease) after which a plan is failed")
     heartbeat_s: float = Field(5.0, gt=0, description="worker heartbeat period (s)")
     worker_timeout_s: float | None = Field(
         None, gt=0, description="a worker is alive when its heartbeat is younger than this; default 3 x heartbeat_s")
