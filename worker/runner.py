@@ -52,6 +52,7 @@ class Worker:
         self.stop_event = threading.Event()
         self._hb_stop = threading.Event()
         self.current: _Run | None = None
+        self.ready = False
         self.runs = 0
 
     # ------------------------------------------------------------- control
@@ -64,7 +65,12 @@ class Worker:
     # ------------------------------------------------------------ heartbeat
     def _beat(self) -> None:
         cur = self.current
-        state = "stopping" if self.stop_event.is_set() else ("busy" if cur else "idle")
+        if self.stop_event.is_set():
+            state = "stopping"
+        elif not self.ready:
+            state = "starting"  # loading / compiling the planner
+        else:
+            state = "busy" if cur else "idle"
         queue.heartbeat(self.Session, self.id, threads=self.threads, state=state,
                         plan_id=cur.job.id if cur else None, started_at=self.started_at)
 
@@ -113,6 +119,8 @@ class Worker:
         last_reap = 0.0
         try:
             self.warm_up()
+            self.ready = True
+            self._beat()
             while not self.stop_event.is_set():
                 if self._parent_gone():
                     break

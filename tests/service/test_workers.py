@@ -23,7 +23,7 @@ from pde_search.reference import reference_curve
 from .conftest import EXPERIMENT_SMALL, TestClient, settings_for, wait_for
 
 #: a plan that runs for a few seconds on one thread: long enough to interrupt it
-BIG = {"scenario": "experiment", "optimizer": {"population": 200, "iterations": 100, "seed": 3}}
+BIG = {"scenario": "experiment", "optimizer": {"population": 250, "iterations": 100, "seed": 3}}
 
 
 def status_of(client, pid: str) -> dict:
@@ -41,8 +41,12 @@ def live_workers(client) -> list[dict]:
     return client.get("/healthz").json()["workers"]
 
 
-def wait_workers(client, n: int, timeout: float = 30) -> list[dict]:
-    return wait_for(lambda: len(w := live_workers(client)) >= n and w, timeout, 0.1, f"{n} worker heartbeat(s)")
+def wait_workers(client, n: int, timeout: float = 60) -> list[dict]:
+    """The live workers once ``n`` of them are ready (past their planner warm-up)."""
+    def ready():
+        w = live_workers(client)
+        return len([x for x in w if x["state"] in ("idle", "busy")]) >= n and w
+    return wait_for(ready, timeout, 0.1, f"{n} ready worker(s)")
 
 
 def ts(s: str) -> datetime:
@@ -50,9 +54,9 @@ def ts(s: str) -> datetime:
 
 
 def test_end_to_end_field_experiment(sqlite_url, start_api, start_worker):
+    worker = start_worker(sqlite_url)  # (starts while the API starts)
     api = start_api(sqlite_url)
     c = api.client
-    worker = start_worker(sqlite_url)
     (w,) = wait_workers(c, 1)
     assert c.get("/healthz").status_code == 200 and w["threads"] == 1
 
@@ -108,10 +112,10 @@ def test_end_to_end_field_experiment(sqlite_url, start_api, start_worker):
 
 
 def test_fifty_concurrent_posts_each_run_exactly_once(db_url, start_api, start_worker):
+    start_worker(db_url)
+    start_worker(db_url)
     api = start_api(db_url)
     c = api.client
-    start_worker(db_url)
-    start_worker(db_url)
     workers = {w["id"] for w in wait_workers(c, 2)}
 
     def post(i: int) -> str:
