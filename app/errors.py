@@ -60,11 +60,23 @@ def _unprocessable(errors: list[dict]) -> JSONResponse:
     return JSONResponse(status_code=422, content={"detail": _json_safe(errors)})
 
 
+def _is_json(content_type: str | None) -> bool:
+    media = (content_type or "").split(";")[0].strip().lower()
+    return media == "application/json" or media.endswith("+json")
+
+
 async def request_validation_handler(request: Request, exc: RequestValidationError) -> JSONResponse:
     errors = []
     for e in exc.errors():
         e = {k: v for k, v in dict(e).items() if k != "url"}
         e["loc"] = _strip_tag(e.get("loc", ()))
+        if e["loc"] == ["body"] and e.get("type") == "model_attributes_type" and not _is_json(
+                request.headers.get("content-type")):
+            # the body was not parsed as JSON at all (curl -d without -H 'Content-Type: application/json')
+            e["msg"] = (f"the body must be a JSON object sent with Content-Type: application/json "
+                        f"(got Content-Type: {request.headers.get('content-type') or 'none'})")
+            e["type"] = "content_type"
+            e.pop("input", None)
         errors.append(e)
     return _unprocessable(errors)
 

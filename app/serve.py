@@ -13,10 +13,11 @@ import subprocess
 import sys
 import threading
 
+from pydantic import ValidationError
 from sqlalchemy.engine import make_url
 
 from .db import database_label, make_engine, migrate, sqlite_path
-from .settings import Settings
+from .settings import Settings, settings_error
 
 log = logging.getLogger("pde_search.serve")
 
@@ -35,7 +36,11 @@ def serve(host: str | None = None, port: int | None = None, workers: int | None 
     from .main import create_app
 
     overrides = {k: v for k, v in (("host", host), ("port", port), ("worker_processes", workers)) if v is not None}
-    settings = Settings(**overrides)
+    try:
+        settings = Settings(**overrides)
+    except ValidationError as exc:
+        print(f"pde-search serve: {settings_error(exc)}", file=sys.stderr)
+        return 2
     settings.database_url = _absolute_url(settings.database_url)
     logging.basicConfig(level=settings.log_level.upper(), stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s[%(process)d]: %(message)s")

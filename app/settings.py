@@ -98,6 +98,16 @@ class Settings(BaseSettings):
         return out
 
 
+def settings_error(exc) -> str:
+    """A one-line description of a pydantic ValidationError of the settings (for command lines)."""
+    parts = []
+    for e in exc.errors():
+        name = ".".join(str(p) for p in e.get("loc", ()))
+        env = "DATABASE_URL" if name == "database_url" else f"PDE_{name.upper()}"
+        parts.append(f"{env}: {e.get('msg')} (got {e.get('input')!r})")
+    return "invalid setting: " + "; ".join(parts)
+
+
 @lru_cache(maxsize=1)
 def get_settings() -> Settings:
     """The process's settings, read once from the environment.

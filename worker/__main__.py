@@ -15,6 +15,9 @@ import signal
 import sys
 import time
 
+from pydantic import ValidationError
+
+from app.settings import settings_error
 from worker.runner import child_main, run_one, settings_with, setup_logging
 
 log = logging.getLogger("worker")
@@ -87,7 +90,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.threads < 1:
             ap.error("--threads must be >= 1")
         overrides["planner_threads"] = args.threads
-    settings = settings_with(overrides)
+    try:
+        settings = settings_with(overrides)
+    except ValidationError as exc:
+        print(f"pde-search-worker: {settings_error(exc)}", file=sys.stderr)
+        return 2
     level = args.log_level or settings.log_level
     setup_logging(level)
 

@@ -119,3 +119,14 @@ def test_ctrl_c_hands_the_running_plan_back(spawn, tmp_path):
         assert plan["status"] == "queued"
         assert [a["outcome"] for a in plan["attempt_log"]] == ["handed_back"]
         assert c.get("/healthz").json()["workers"] == []
+
+
+def test_bad_settings_are_a_clear_error_not_a_traceback(tmp_path):
+    run = subprocess.run(pde_search_command() + ["serve", "--workers", "0"], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=60, env=clean_env())
+    assert run.returncode == 2
+    assert "PDE_WORKER_PROCESSES" in run.stderr and "Traceback" not in run.stderr
+    run = subprocess.run([sys.executable, "-m", "worker"], cwd=tmp_path, capture_output=True, text=True, timeout=60,
+                         env=clean_env(PDE_LEASE_S="-1"))
+    assert run.returncode == 2 and "PDE_LEASE_S" in run.stderr and "Traceback" not in run.stderr
+    assert not (tmp_path / "data").exists()  # nothing was created

@@ -169,6 +169,17 @@ def test_invalid_json_is_a_422(api):
     assert _counts(engine) == before
 
 
+def test_body_without_json_content_type_says_so(api):
+    client, engine = api
+    before = _counts(engine)
+    r = client.post("/plans", content=json.dumps(valid_request()),
+                    headers={"Content-Type": "application/x-www-form-urlencoded"})  # curl -d without -H
+    assert r.status_code == 422
+    (e,) = r.json()["detail"]
+    assert e["loc"] == ["body"] and "Content-Type: application/json" in e["msg"]
+    assert _counts(engine) == before
+
+
 def test_body_that_is_not_an_object(api):
     client, _ = api
     r = client.post("/plans", json=[1, 2])
