@@ -137,7 +137,12 @@ class Worker:
                 if job is None:
                     self.stop_event.wait(s.poll_s)
                     continue
-                self.run_job(job)
+                try:
+                    self.run_job(job)
+                except Exception:  # e.g. the database went away while storing the outcome:
+                    # the lease expires and the plan is run again; this worker carries on
+                    log.exception("worker %s: could not record the outcome of plan %s", self.id, job.id)
+                    self.stop_event.wait(max(s.poll_s, 1.0))
         finally:
             self._hb_stop.set()
             hb.join(timeout=5)

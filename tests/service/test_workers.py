@@ -263,3 +263,28 @@ def test_streamed_body_over_the_limit_is_413_on_a_real_server(sqlite_url, start_
     assert r.status_code == 413
     assert api.client.get("/plans").json()["total"] == 0
     assert api.client.post("/plans", json=EXPERIMENT_SMALL).status_code == 202
+
+
+def test_failures_are_retried_then_reported(sqlite_url, start_worker):
+    """A run that raises is retried up to max_attempts, then failed with the reason; a bad input fails at once."""
+    app = create_app(settings_for(sqlite_url))
+    with TestClient(app) as c:
+        oom = c.post("/plans", json=EXPERIMENT_SMALL).json()["id"]
+        bad = c.post("/plans", json=EXPERIMENT_SMALL).json()["id"]
+        # tamper with the stored jobs (no API accepts these): a population numpy cannot allocate
+        # (10^9 x 60 genes, ~450 GiB -> MemoryError), and a problem the core refuses
+        with app.state.sessionmaker() as db:
+            from app.models import PlanRow
+
+            db.get(PlanRow, oom).population = 10**9
+            row = db.get(PlanRow, bad)
+            row.problem = {**row.problem, "looks": 0}
+            db.commit()
+        start_worker(sqlite_url)
+        p = wait_status(c, oom, ("failed", "succeeded"), 60)
+        assert p["status"] == "failed" and p["attempts"] == 3
+        assert p["error"].startswith("failed after 3 failed attempt(s): ") and "MemoryError" in p["error"]
+        assert [a["outcome"] for a in p["attempt_log"]] == ["failed"] * 3
+        p = wait_status(c, bad, ("failed", "succeeded"), 60)
+        assert p["status"] == "failed" and p["attempts"] == 1
+        assert "not retried" in p["error"] and "looks" in p["error"]
