@@ -95,9 +95,12 @@ def test_docs_curl_session_works_against_serve(spawn, tmp_path):
 
     pids = worker_pids(client)
     assert len(pids) == 1
+    # a worker that dies is replaced
+    os.kill(next(iter(pids)), signal.SIGKILL)
+    new = wait_for(lambda: worker_pids(client) - pids, 30, 0.2, "serve to start a new worker")
     proc.signal(signal.SIGTERM)
     assert proc.popen.wait(30) == 0, proc.output()
-    assert all(gone(p) for p in pids)
+    assert all(gone(p) for p in pids | new)
     client.close()
 
 
