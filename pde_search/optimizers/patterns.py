@@ -36,6 +36,10 @@ are accepted (one interface) but ignored, the seed is recorded but unused. The p
 callback is called once, as iteration 0 of 0, after the grid has been scored, and the
 cancel check is polled then. ``history`` has that one value; ``evaluations`` is the
 grid size.
+
+With the paper's budgets (30-200 looks at 15 m from a start hundreds of metres from the
+datum) much of a pattern's length is the straight transit; the grid search also decides
+how much of the remaining length goes into the pattern around the datum.
 """
 from __future__ import annotations
 
@@ -222,14 +226,12 @@ class ExpandingSquare(_Pattern):
         if not math.isfinite(t_meet):
             t_meet = 0.0
         for lead in self.datum_leads:
-            t_arrive = t_meet
             csp = self.datum(t_meet)
             if lead:
                 for _ in range(4):  # fixed point: CSP at the datum of the pattern's middle
                     transit = float(np.hypot(*(csp - self.start)))
-                    t_arrive = transit / self.speed
                     remaining = max(self.total_m - transit, 0.0) / self.speed
-                    csp = self.datum(t_arrive + lead * remaining)
+                    csp = self.datum(transit / self.speed + lead * remaining)
             transit = float(np.hypot(*(csp - self.start)))
             remaining_m = max(self.total_m - transit, self.step_m)
             for theta_deg in ORIENTATIONS_DEG:
