@@ -29,6 +29,7 @@ from pde_search.presets import get_preset
 from pde_search.reference import reference_curve
 
 NEW = ["de", "pso", "ga", "gwo", "gsk", "parallel_track", "expanding_square"]
+SEEDED = {"pde_seeded"}  # PDE started from the best pattern paths (tests/test_seeded.py)
 ALL = sorted(ALGORITHMS)
 PATTERNS = {"parallel_track", "expanding_square"}
 
@@ -51,7 +52,7 @@ def wrap(a):
 
 
 def test_registry_has_every_method_of_the_comparison():
-    assert set(NEW) | {"pde"} == set(ALGORITHMS)
+    assert set(NEW) | {"pde"} | SEEDED == set(ALGORITHMS)
     for name in ALL:
         cls = get_optimizer(name)
         assert cls.name == name
@@ -70,7 +71,7 @@ def test_same_seed_same_genes_bit_for_bit(name, scenario1):
     assert a.fitness == b.fitness and a.history == b.history
     if name in PATTERNS:  # deterministic: the seed changes nothing
         assert a.genes.tobytes() == c.genes.tobytes()
-    else:
+    elif name not in SEEDED:  # (at this budget the best seeded pattern can stay best for any seed)
         assert a.genes.tobytes() != c.genes.tobytes()
 
 
@@ -151,7 +152,7 @@ def test_callback_every_iteration_and_cancel(name, constrained):
     assert [s.best_fitness for s in seen] == res.history
     assert seen[-1].evaluations == res.evaluations > 0
     assert all(a.evaluations < b.evaluations for a, b in zip(seen, seen[1:]))
-    if name not in PATTERNS:
+    if name not in PATTERNS | SEEDED:
         assert res.evaluations == 20 * 6
 
     calls = []

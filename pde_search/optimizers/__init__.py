@@ -10,10 +10,12 @@ from .gwo import GWO
 from .patterns import ExpandingSquare, ParallelTrack
 from .pde import PolarDE
 from .pso import PSO
+from .seeded import PatternSeededPDE
 
 #: name -> optimiser class. Other algorithms register here beside PDE.
 ALGORITHMS: dict[str, type[Optimizer]] = {
-    cls.name: cls for cls in (PolarDE, CartesianDE, PSO, GA, GWO, GSK, ParallelTrack, ExpandingSquare)
+    cls.name: cls
+    for cls in (PolarDE, CartesianDE, PSO, GA, GWO, GSK, ParallelTrack, ExpandingSquare, PatternSeededPDE)
 }
 
 
@@ -24,4 +26,7 @@ def get_optimizer(name: str) -> type[Optimizer]:
         raise InvalidParameter("algorithm", f"unknown algorithm {name!r}; choose one of {sorted(ALGORITHMS)}") from None
 
 
-__all__ = ["ALGORITHMS", "Cancelled", "OptimizeResult", "Optimizer", "Progress", "PolarDE", "get_optimizer"]
+__all__ = [
+    "ALGORITHMS", "Cancelled", "ExpandingSquare", "OptimizeResult", "Optimizer", "ParallelTrack", "PatternSeededPDE",
+    "PolarDE", "Progress", "get_optimizer",
+]
