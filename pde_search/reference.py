@@ -25,21 +25,27 @@ def covered_mask(polygon: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndar
     return inside
 
 
-def reference_curve(problem: Problem, xs, ys, psis) -> np.ndarray:
-    """Cumulative detection probability P_1..P_N for waypoints 0..N."""
+def covered_cells(problem: Problem, xs, ys, psis):
+    """Yield (mass, covered) for looks k = 1..N: the (ny, nx) cell masses and the mask of
+    cells whose centre, moved by k v dt, lies in the footprint F_k."""
     belief = Belief(problem)
     mass = belief.grid()
     cx, cy = np.meshgrid(belief.centres_x(), belief.centres_y())
     shape = problem.footprint
-    p_d = problem.detection_probability
     shift_x = problem.target_velocity_xy_mps[0] * problem.dt_s
     shift_y = problem.target_velocity_xy_mps[1] * problem.dt_s
-    looks_seen = np.zeros(mass.shape, dtype=np.int64)
-    curve = []
     for k in range(1, len(xs)):
         polygon = footprint_polygon(shape, xs[k], ys[k], psis[k])
-        looks_seen += covered_mask(polygon, cx + k * shift_x, cy + k * shift_y)
-        curve.append(float(np.sum(mass * (1.0 - (1.0 - p_d) ** looks_seen))))
+        yield mass, covered_mask(polygon, cx + k * shift_x, cy + k * shift_y)
+
+
+def reference_curve(problem: Problem, xs, ys, psis) -> np.ndarray:
+    """Cumulative detection probability P_1..P_N for waypoints 0..N."""
+    q = 1.0 - problem.detection_probability
+    looks_seen, curve = 0, []
+    for mass, covered in covered_cells(problem, xs, ys, psis):
+        looks_seen = looks_seen + covered
+        curve.append(float(np.sum(mass * (1.0 - q**looks_seen))))
     return np.array(curve)
 
 
@@ -49,20 +55,12 @@ def reference_first_detection(problem: Problem, xs, ys, psis) -> np.ndarray:
     p_k = sum over cells of mass * (1 - P_D)**n_{k-1} * P_D * [cell covered at look k]:
     the target survived the k - 1 earlier looks and is seen at look k.
     """
-    belief = Belief(problem)
-    mass = belief.grid()
-    cx, cy = np.meshgrid(belief.centres_x(), belief.centres_y())
-    shape = problem.footprint
     p_d = problem.detection_probability
-    shift_x = problem.target_velocity_xy_mps[0] * problem.dt_s
-    shift_y = problem.target_velocity_xy_mps[1] * problem.dt_s
-    looks_seen = np.zeros(mass.shape, dtype=np.int64)
-    first = []
-    for k in range(1, len(xs)):
-        polygon = footprint_polygon(shape, xs[k], ys[k], psis[k])
-        covered = covered_mask(polygon, cx + k * shift_x, cy + k * shift_y)
-        first.append(float(np.sum(mass[covered] * (1.0 - p_d) ** looks_seen[covered] * p_d)))
-        looks_seen += covered
+    looks_seen, first = 0, []
+    for mass, covered in covered_cells(problem, xs, ys, psis):
+        survived = (1.0 - p_d) ** looks_seen
+        first.append(float(np.sum(np.where(covered, mass * survived * p_d, 0.0))))
+        looks_seen = looks_seen + covered
     return np.array(first)
 
 
