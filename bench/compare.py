@@ -295,6 +295,12 @@ def write_report(rows: list[dict], out: Path, suffix: str, seeds_planned: int, b
         pde_best = [s for s in done_s if best_method[s] == "pde"]
         add(f"- PDE has the best mean J on **{len(pde_best)} of {len(done_s)}** scenarios with data"
             + (f" (scenarios {', '.join(pde_best)})." if pde_best else "."))
+        ranks = []
+        for s in done_s:
+            it = {m: v for m, v in means[s].items() if m not in PATTERNS}
+            order = sorted(it, key=it.get, reverse=True)
+            ranks.append(f"s{s} {LABEL[order[0]]} (PDE rank {order.index('pde') + 1} of {len(order)})")
+        add("- Best optimiser without the patterns, by mean J: " + ", ".join(ranks) + ".")
         for s in done_s:
             if best_method[s] != "pde":
                 b = best_method[s]
