@@ -41,14 +41,14 @@ sys.path.insert(0, str(ROOT.parent))
 from pde_search.optimizers import ALGORITHMS  # noqa: E402
 from pde_search.presets import get_preset  # noqa: E402
 
-METHODS = ["pde", "de", "pso", "ga", "gwo", "gsk", "parallel_track", "expanding_square"]
+METHODS = ["pde", "de", "pso", "ga", "gwo", "gsk", "parallel_track", "expanding_square", "pde_seeded"]
 PATTERNS = ["parallel_track", "expanding_square"]
-SIGMA_METHODS = ["pde", *PATTERNS]
+SIGMA_METHODS = ["pde", *PATTERNS, "pde_seeded"]
 SCENARIOS = ["1", "2", "3", "4", "5", "6"]
 MAIN_SIGMA = 0.5
 SIGMA_LEVELS = (0.10, 0.25)
 LABEL = {"pde": "PDE", "de": "DE", "pso": "PSO", "ga": "GA", "gwo": "GWO", "gsk": "GSK",
-         "parallel_track": "Parallel track", "expanding_square": "Expanding square"}
+         "parallel_track": "Parallel track", "expanding_square": "Expanding square", "pde_seeded": "PDE seeded"}
 FIELDS = ["table", "scenario", "sigma_fraction", "method", "seed", "population", "iterations",
           "J", "elapsed_s", "cpu_s", "evaluations", "threads", "finished_utc", "history", "genes"]
 
@@ -317,6 +317,16 @@ def write_report(rows: list[dict], out: Path, suffix: str, seeds_planned: int, b
             txt = ", ".join(f"s{s} {r:+.1f} %" for s, r in rel)
             add(f"- PDE vs {LABEL[m]}: PDE higher on {wins} of {len(rel)} scenarios (PDE mean J relative to "
                 f"{LABEL[m]}: {txt}).")
+        # pde_seeded (PDE started from the best pattern paths) against the best pattern
+        seeded = [s for s in done_s if "pde_seeded" in means[s]]
+        if seeded:
+            rel = []
+            for s in seeded:
+                best_pattern = max(means[s].get(m, 0.0) for m in PATTERNS)
+                rel.append((s, (means[s]["pde_seeded"] / best_pattern - 1) * 100))
+            add(f"- PDE seeded (`pde_seeded`, PDE whose initial population holds the best pattern paths) vs the "
+                "better pattern of each scenario: " + ", ".join(f"s{s} {r:+.1f} %" for s, r in rel)
+                + "; it is never below the patterns, by construction (greedy selection keeps the seeded best).")
         # sigma levels vs patterns
         for level in SIGMA_LEVELS:
             lv = f"{level:.2f}"
