@@ -1,4 +1,4 @@
-"""`pde-search serve` (the README's run command) and the curl session of docs/service.md, as written."""
+"""`pde-search serve` (the README's run command) and the curl session of the README, as written."""
 from __future__ import annotations
 
 import json
@@ -18,7 +18,7 @@ from app.main import create_app
 from .conftest import REPO, TestClient, clean_env, free_port, settings_for, wait_for
 from .test_workers import status_of
 
-DOC = REPO / "docs" / "service.md"
+DOC = REPO / "README.md"
 
 
 def pde_search_command() -> list[str]:
@@ -59,7 +59,7 @@ def gone(pid: int) -> bool:
 def curl_session() -> str:
     text = DOC.read_text()
     m = re.search(r"<!-- curl-session:start -->\s*```sh\n(.*?)```\s*<!-- curl-session:end -->", text, re.S)
-    assert m, "docs/service.md has no curl session block"
+    assert m, "README.md has no curl session block"
     return m.group(1)
 
 
