@@ -25,12 +25,12 @@ def test_quick_runs_resumes_and_reports(tmp_path):
     assert len(first) == 5 and "0 already" in r.stderr
 
     r = run("--out-dir", str(out))
-    # 2 scenarios x 8 methods (Tables 3/4) + 2 scenarios x 2 sigma levels x 3 methods (Table 1)
-    assert "5 already" in r.stderr and "23 to go" in r.stderr
+    # 2 scenarios x 9 methods (Tables 3/4) + 2 scenarios x 2 sigma levels x 4 methods (Table 1)
+    assert "5 already" in r.stderr and "29 to go" in r.stderr
     allr = rows(csv_path)
-    assert len(allr) == 28 and allr[:5] == first
+    assert len(allr) == 34 and allr[:5] == first
     keys = {(x["table"], x["scenario"], x["sigma_fraction"], x["method"], x["seed"]) for x in allr}
-    assert len(keys) == 28
+    assert len(keys) == 34
     for x in allr:
         j = float(x["J"])
         assert 0.0 < j <= 1.0 and float(x["elapsed_s"]) >= 0
@@ -41,11 +41,11 @@ def test_quick_runs_resumes_and_reports(tmp_path):
         assert len(hist) == expected_iters + 1
 
     r = run("--out-dir", str(out))  # nothing left to do
-    assert "0 to go" in r.stderr and len(rows(csv_path)) == 28
+    assert "0 to go" in r.stderr and len(rows(csv_path)) == 34
 
     md = (out / "compare_quick.md").read_text()
     assert "Status: complete" in md and "## Table 3 shape" in md and "## Table 1 shape" in md
-    assert "PDE has the best mean J on" in md
+    assert "PDE has the best mean J on" in md and "PDE seeded (`pde_seeded`" in md
     for s in ("1", "2"):
         for name in (f"convergence_s{s}_quick.png", f"best_path_s{s}_quick.png"):
             data = (out / name).read_bytes()
