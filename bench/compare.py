@@ -297,10 +297,10 @@ def write_report(rows: list[dict], out: Path, suffix: str, seeds_planned: int, b
             + (f" (scenarios {', '.join(pde_best)})." if pde_best else "."))
         ranks = []
         for s in done_s:
-            it = {m: v for m, v in means[s].items() if m not in PATTERNS}
+            it = {m: v for m, v in means[s].items() if m not in PATTERNS and m != "pde_seeded"}
             order = sorted(it, key=it.get, reverse=True)
             ranks.append(f"s{s} {LABEL[order[0]]} (PDE rank {order.index('pde') + 1} of {len(order)})")
-        add("- Best optimiser without the patterns, by mean J: " + ", ".join(ranks) + ".")
+        add("- Best optimiser without the patterns (and without PDE seeded, which starts from them), by mean J: " + ", ".join(ranks) + ".")
         for s in done_s:
             if best_method[s] != "pde":
                 b = best_method[s]
