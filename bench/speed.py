@@ -132,8 +132,14 @@ def cli_table(lines: list[str], seeds: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "plan.geojson")
         cmd = [sys.executable, "-m", "pde_search.cli", "plan", "--quiet", "--out", out]
+        tiny = [*cmd, "--scenario", "1", "--population", "8", "--iterations", "1"]
+        t0 = time.perf_counter()  # the very first run: numba compiles into an empty cache
+        subprocess.run(tiny, check=True, capture_output=True,
+                       env={**os.environ, "NUMBA_CACHE_DIR": os.path.join(tmp, "numba-cache")})
+        cold = time.perf_counter() - t0
+        subprocess.run(tiny, check=True, capture_output=True)  # make sure the project's own cache is warm
         t0 = time.perf_counter()
-        subprocess.run([*cmd, "--scenario", "1", "--population", "8", "--iterations", "1"], check=True)
+        subprocess.run(tiny, check=True, capture_output=True)
         warm = time.perf_counter() - t0
         for name in ("1", "2", "3", "4", "5", "6"):
             walls, js = [], []
@@ -150,7 +156,8 @@ def cli_table(lines: list[str], seeds: int) -> None:
                          f"{min(walls):.2f} | {max(walls):.2f} | {statistics.mean(js):.5f} | "
                          f"{PAPER_MATLAB_S[name]} | {verdict} |")
             print(lines[-1], flush=True)
-    lines += ["", f"(The warm-up command, a tiny plan, took {warm:.2f} s.)", ""]
+    lines += ["", f"Start-up: a tiny plan (scenario 1, 8 x 1) takes {cold:.2f} s with an empty numba cache (the very "
+              f"first run compiles) and {warm:.2f} s with the cache warm.", ""]
 
 
 def main() -> int:
@@ -165,7 +172,7 @@ def main() -> int:
         f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {cpu_model()}, "
         f"{os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, "
         f"numba {numba.__version__}. Reproduce: `make bench` (or `.venv/bin/python bench/speed.py`).",
-        "Other processes were running on the machine (see the notes at the end).",
+        f"Load average when the run started: {' / '.join(f'{v:.2f}' for v in os.getloadavg())} (1 / 5 / 15 min).",
         "",
     ]
     evaluator_table(lines)
