@@ -78,10 +78,11 @@ def test_oldest_plan_first_and_empty_queue(Session):
 def test_expired_lease_is_requeued_and_failed_after_max_attempts(Session):
     (pid,) = add_plans(Session, 1)
     for n in (1, 2, 3):
-        job = queue.claim(Session, f"w{n}", lease_s=0.05)
+        # a 1 s lease leaves a loaded CI machine ample time between the claim and the first reap
+        job = queue.claim(Session, f"w{n}", lease_s=1.0)
         assert job.id == pid and job.attempt == n
         assert queue.reap_expired(Session) == []  # lease still valid
-        time.sleep(0.1)
+        time.sleep(1.3)
         status = "failed" if n == 3 else "queued"
         assert queue.reap_expired(Session) == [(pid, status)]
         # the worker that lost its lease cannot renew it or overwrite the outcome
@@ -145,10 +146,10 @@ def test_cancel_of_a_running_plan(Session):
 
 def test_progress_renews_the_lease(Session):
     add_plans(Session, 1)
-    job = queue.claim(Session, "a", lease_s=0.3)
-    for i in range(4):
-        time.sleep(0.15)
-        assert queue.write_progress(Session, job, "a", i, 0.1 * i, 0.3) == (True, False)
+    job = queue.claim(Session, "a", lease_s=1.0)
+    for i in range(4):  # 2 s in all: only the renewals keep the 1 s lease alive
+        time.sleep(0.5)
+        assert queue.write_progress(Session, job, "a", i, 0.1 * i, 1.0) == (True, False)
         assert queue.reap_expired(Session) == []
     row = plan(Session, job.id)
     assert row.progress_iteration == 3 and row.progress_best == pytest.approx(0.3)
