@@ -132,7 +132,21 @@ def mavsdk_ground_station(connection_url: str, timeout_s: float = 5.0):
         gs.destroy()
 
 
-class FakeHeartbeat(threading.Thread):
+class PeerThread(threading.Thread):
+    """A test peer running in a thread: ``with Peer(...) as p:`` starts it and closes it."""
+
+    def close(self):
+        raise NotImplementedError
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class FakeHeartbeat(PeerThread):
     """A pymavlink peer that sends HEARTBEATs (system 1, component 1) to ``url`` every 0.2 s."""
 
     def __init__(self, url: str, autopilot: int, vehicle_type: int = mavlink2.MAV_TYPE_QUADROTOR):
@@ -153,15 +167,8 @@ class FakeHeartbeat(threading.Thread):
         self.join(2)
         self.conn.close()
 
-    def __enter__(self):
-        self.start()
-        return self
 
-    def __exit__(self, *exc):
-        self.close()
-
-
-class LossyRelay(threading.Thread):
+class LossyRelay(PeerThread):
     """UDP relay uploader <-> vehicle that drops what ``drop(direction, msg, n)`` says.
 
     The uploader sends to ``127.0.0.1:<self.port>``; the relay forwards to the vehicle
@@ -229,15 +236,8 @@ class LossyRelay(threading.Thread):
         self.front.close()
         self.back.close()
 
-    def __enter__(self):
-        self.start()
-        return self
 
-    def __exit__(self, *exc):
-        self.close()
-
-
-class ScriptedVehicle(threading.Thread):
+class ScriptedVehicle(PeerThread):
     """A pymavlink vehicle on udpin:127.0.0.1:<port> that heartbeats and answers a
     mission upload by ``on_count(conn, msg)`` / ``on_item(conn, msg)`` (for the NACK
     and silent-vehicle cases MAVSDK cannot produce)."""
@@ -278,10 +278,3 @@ class ScriptedVehicle(threading.Thread):
         self.stop.set()
         self.join(2)
         self.conn.close()
-
-    def __enter__(self):
-        self.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
