@@ -29,7 +29,7 @@ import numpy as np
 
 from ..path import decode_args, decode_into
 from .base import Optimizer
-from .pde import distinct_partners
+from .pde import rand1_bin_trial
 
 
 def cartesian_to_polar(problem, coords: np.ndarray) -> np.ndarray:
@@ -90,13 +90,8 @@ class CartesianDE(Optimizer):
         self.fitness = self.evaluate_coords(self.coords)
 
     def step(self) -> None:
-        n, d = self.coords.shape
-        r = distinct_partners(self.rng, n)
-        f = self.rng.uniform(self.f_range[0], self.f_range[1], size=(n, d))
-        mutant = self.coords[r[:, 0]] + f * (self.coords[r[:, 1]] - self.coords[r[:, 2]])
-        take = self.rng.random((n, d)) <= self.crossover
-        take[np.arange(n), self.rng.integers(0, d, size=n)] = True
-        trial = np.clip(np.where(take, mutant, self.coords), self.coord_lower, self.coord_upper)
+        trial = rand1_bin_trial(self.rng, self.coords, self.f_range, self.crossover, force_one_gene=True)
+        trial = np.clip(trial, self.coord_lower, self.coord_upper)
         trial_fitness = self.evaluate_coords(trial)
         better = trial_fitness > self.fitness
         self.coords[better] = trial[better]

@@ -20,6 +20,24 @@ def distinct_partners(rng: np.random.Generator, n: int, k: int = 3) -> np.ndarra
         idx[bad] = rng.integers(0, n, size=int(bad.sum()))
 
 
+def rand1_bin_trial(rng: np.random.Generator, pop: np.ndarray, f_range: tuple[float, float], crossover: float,
+                    force_one_gene: bool = False) -> np.ndarray:
+    """DE/rand/1/bin trial vectors (unclipped) for every row of ``pop``.
+
+    mutant = U_r1 + F (U_r2 - U_r3), F per gene from U[f_range]; each gene is taken from
+    the mutant with probability ``crossover`` (and one random gene always, when
+    ``force_one_gene``, as in Storn & Price).
+    """
+    n, d = pop.shape
+    r = distinct_partners(rng, n)
+    f = rng.uniform(f_range[0], f_range[1], size=(n, d))
+    mutant = pop[r[:, 0]] + f * (pop[r[:, 1]] - pop[r[:, 2]])
+    take = rng.random((n, d)) <= crossover
+    if force_one_gene:
+        take[np.arange(n), rng.integers(0, d, size=n)] = True
+    return np.where(take, mutant, pop)
+
+
 class PolarDE(Optimizer):
     """DE/rand/1/bin on the polar genes (rho_k, psi_k).
 
@@ -43,12 +61,7 @@ class PolarDE(Optimizer):
         self.fitness = self.evaluate(self.genes)
 
     def step(self) -> None:
-        n, d = self.genes.shape
-        r = distinct_partners(self.rng, n)
-        f = self.rng.uniform(self.f_range[0], self.f_range[1], size=(n, d))
-        mutant = self.genes[r[:, 0]] + f * (self.genes[r[:, 1]] - self.genes[r[:, 2]])
-        take = self.rng.random((n, d)) <= self.crossover
-        trial = self.clip(np.where(take, mutant, self.genes))
+        trial = self.clip(rand1_bin_trial(self.rng, self.genes, self.f_range, self.crossover))
         trial_fitness = self.evaluate(trial)
         better = trial_fitness > self.fitness
         self.genes[better] = trial[better]
