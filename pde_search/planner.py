@@ -19,10 +19,6 @@ class Plan:
     frame: LocalFrame
     result: OptimizeResult
 
-    @property
-    def detection_probability(self) -> float:
-        return self.result.fitness
-
 
 def make_plan(
     problem: Problem,

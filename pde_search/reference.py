@@ -62,9 +62,3 @@ def reference_first_detection(problem: Problem, xs, ys, psis) -> np.ndarray:
         first.append(float(np.sum(np.where(covered, mass * survived * p_d, 0.0))))
         looks_seen = looks_seen + covered
     return np.array(first)
-
-
-def reference_fitness(problem: Problem, xs, ys, psis) -> float:
-    """J = P_N."""
-    c = reference_curve(problem, xs, ys, psis)
-    return float(c[-1]) if len(c) else 0.0
