@@ -2,7 +2,7 @@
 
 Every 422 has FastAPI's own shape, ``{"detail": [{"loc": [...], "msg": ..., "type": ...}]}``,
 whether pydantic, the request checks in :mod:`app.planning` or the planner core
-(:class:`pde_search.camera.InvalidParameter`) found the problem.
+(:class:`pde_search.model.camera.InvalidParameter`) found the problem.
 """
 from __future__ import annotations
 

@@ -13,10 +13,11 @@ import secrets
 from dataclasses import dataclass
 
 from pde_search import optimizers
-from pde_search.camera import Camera, InvalidParameter
+from pde_search.model.camera import Camera
+from pde_search.errors import InvalidParameter
 from pde_search.geo import LocalFrame
 from pde_search.presets import get_preset
-from pde_search.problem import Problem
+from pde_search.model.problem import Problem
 
 from .errors import RequestInvalid, error
 from .schemas import CustomPlanRequest, PresetPlanRequest

@@ -11,7 +11,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag
 
-from pde_search.problem import MAX_LOOKS
+from pde_search.model.problem import MAX_LOOKS
 
 MAX_SIDE_M = 100_000.0
 MAX_POPULATION = 10_000

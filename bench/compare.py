@@ -340,7 +340,7 @@ def write_report(rows: list[dict], out: Path, suffix: str, seeds_planned: int, b
                     add(f"- sigma0 = {int(level * 100)} %: PDE vs {LABEL[m]}: "
                         + ", ".join(f"s{s} {r:+.1f} %" for s, r in rel) + ".")
         # two measured hints at why, from the stored histories and genes
-        from pde_search.path import Path as GenePath
+        from pde_search.model.path import Path as GenePath
 
         gains, speeds = [], []
         for s in done_s:
@@ -387,9 +387,9 @@ def write_plots(rows: list[dict], out: Path, suffix: str, budget: tuple[int, int
     import matplotlib.pyplot as plt
     from matplotlib.collections import PolyCollection
 
-    from pde_search.belief import Belief
-    from pde_search.camera import footprint_polygon
-    from pde_search.path import Path as GenePath
+    from pde_search.model.belief import Belief
+    from pde_search.model.camera import footprint_polygon
+    from pde_search.model.path import Path as GenePath
 
     pop, iters = budget
     main = _group([r for r in rows if int(r["population"]) == pop and int(r["iterations"]) == iters], "main")

@@ -25,11 +25,11 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from pde_search.fitness import FastEvaluator
-from pde_search.path import Path as FlightPath
-from pde_search.path import uniform_genes
+from pde_search.model.fitness import FastEvaluator
+from pde_search.model.path import Path as FlightPath
+from pde_search.model.path import uniform_genes
 from pde_search.presets import get_preset
-from pde_search.reference import reference_curve
+from pde_search.model.reference import reference_curve
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_MATLAB_S = {"1": 246, "2": 234, "3": 516, "4": 523, "5": 907, "6": 1668}

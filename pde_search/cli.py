@@ -6,7 +6,7 @@ import json
 import sys
 import time
 
-from .camera import InvalidParameter
+from .errors import InvalidParameter
 
 
 class ProgressBar:
@@ -75,7 +75,7 @@ def _cmd_serve(args) -> int:
 
 
 def _cmd_export(args) -> int:
-    from .export import render
+    from .flight.export import render
 
     with open(args.plan) as f:
         doc = json.load(f)

@@ -13,7 +13,7 @@ from functools import cached_property
 import numpy as np
 from pyproj import CRS, Transformer
 
-from .camera import InvalidParameter
+from .errors import InvalidParameter
 
 
 def compass_deg(psi_rad: float) -> float:

@@ -12,7 +12,7 @@ from importlib import metadata
 
 import numpy as np
 
-from .camera import footprint_polygon
+from .model.camera import footprint_polygon
 from .geo import compass_deg
 from .planner import Plan
 

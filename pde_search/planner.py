@@ -8,7 +8,7 @@ import numba
 
 from .geo import LocalFrame
 from .optimizers import OptimizeResult, Progress, get_optimizer
-from .problem import Problem
+from .model.problem import Problem
 
 
 @dataclass

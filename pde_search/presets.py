@@ -9,9 +9,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .camera import Camera, InvalidParameter
+from .model.camera import Camera
+from .errors import InvalidParameter
 from .geo import LocalFrame
-from .problem import Problem
+from .model.problem import Problem
 
 SCENARIO_SW_CORNER = (21.0500, 105.7700)  # (lat, lon) of local (0, 0) for scenarios 1-6
 EXPERIMENT_LKP = (21.0528321, 105.7764591)  # (lat, lon) of the last known position (50, 70)

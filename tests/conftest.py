@@ -1,6 +1,6 @@
 import pytest
 
-from pde_search.problem import Problem
+from pde_search.model.problem import Problem
 
 
 @pytest.fixture

@@ -8,13 +8,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pde_search.belief import Belief
-from pde_search.camera import Camera, footprint_polygon
-from pde_search.fitness import FastEvaluator
-from pde_search.path import Path
-from pde_search.path import uniform_genes as random_genes
-from pde_search.problem import Problem
-from pde_search.reference import covered_mask, reference_curve, reference_first_detection
+from pde_search.model.belief import Belief
+from pde_search.model.camera import Camera, footprint_polygon
+from pde_search.model.fitness import FastEvaluator
+from pde_search.model.path import Path
+from pde_search.model.path import uniform_genes as random_genes
+from pde_search.model.problem import Problem
+from pde_search.model.reference import covered_mask, reference_curve, reference_first_detection
 
 
 
@@ -132,10 +132,10 @@ def test_large_map_does_not_allocate_full_map_array():
     """A 20 km x 20 km area at 1 m cells: 4e8 cells (3.2 GB as float64) must not be allocated."""
     code = r"""
 import resource, numpy as np
-from pde_search.problem import Problem
-from pde_search.fitness import FastEvaluator
-from pde_search.path import Path
-from pde_search.path import uniform_genes as random_genes
+from pde_search.model.problem import Problem
+from pde_search.model.fitness import FastEvaluator
+from pde_search.model.path import Path
+from pde_search.model.path import uniform_genes as random_genes
 p = Problem(width_m=20000, height_m=20000, start_xy=(10000, 10000), mu0_xy=(10300, 9800), sigma_m=2000,
             target_velocity_xy_mps=(1, 1), looks=200, altitude_m=15, rho_max_m=15)
 ev = FastEvaluator(p)

@@ -7,12 +7,13 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from pde_search import mission as M
-from pde_search.camera import Camera, InvalidParameter
+from pde_search.flight import mission as M
+from pde_search.model.camera import Camera
+from pde_search.errors import InvalidParameter
 from pde_search.geojson import plan_geojson
 from pde_search.planner import make_plan
 from pde_search.presets import get_preset
-from pde_search.problem import Problem
+from pde_search.model.problem import Problem
 
 
 @pytest.fixture(scope="module")

@@ -14,10 +14,10 @@ from pymavlink.dialects.v20 import common as mav
 
 from mavsdk_peer import FakeHeartbeat, MavsdkAutopilot, assert_same_items, free_udp_port, mavsdk_ground_station, same_float
 from pde_search import cli
-from pde_search.camera import InvalidParameter
-from pde_search.export import FILE_FRAME, MEDIA_TYPES, render
+from pde_search.errors import InvalidParameter
+from pde_search.flight.export import FILE_FRAME, MEDIA_TYPES, render
 from pde_search.geojson import plan_geojson
-from pde_search.mission import MAV_FRAME_GLOBAL_INT, MissionItem, build_mission, degE7
+from pde_search.flight.mission import MAV_FRAME_GLOBAL_INT, MissionItem, build_mission, degE7
 from pde_search.planner import make_plan
 from pde_search.presets import get_preset
 

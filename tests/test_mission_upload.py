@@ -9,8 +9,8 @@ from pymavlink.dialects.v20 import common as mav
 
 from mavsdk_peer import LossyRelay, MavsdkAutopilot, ScriptedVehicle, assert_same_items, free_udp_port
 from pde_search.geojson import plan_geojson
-from pde_search.mavlink_upload import MissionRejected, VehicleNotResponding, upload_mission
-from pde_search.mission import build_mission
+from pde_search.flight.mavlink_upload import MissionRejected, VehicleNotResponding, upload_mission
+from pde_search.flight.mission import build_mission
 from pde_search.planner import make_plan
 from pde_search.presets import get_preset
 

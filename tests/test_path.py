@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pde_search.path import Path, uniform_genes, wrap_angle
-from pde_search.problem import Problem
+from pde_search.model.path import Path, uniform_genes, wrap_angle
+from pde_search.model.problem import Problem
 
 
 def make_problem(max_turn, rho_min=0.0):

@@ -1,7 +1,7 @@
 """pde_seeded: PDE whose initial population includes the best pattern paths."""
 import pytest
 
-from pde_search.camera import InvalidParameter
+from pde_search.errors import InvalidParameter
 from pde_search.optimizers import ALGORITHMS, ExpandingSquare, ParallelTrack, PatternSeededPDE, PolarDE
 from pde_search.presets import get_preset
 

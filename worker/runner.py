@@ -156,12 +156,12 @@ class Worker:
 
     # ----------------------------------------------------------------- job
     def run_job(self, job: queue.ClaimedJob) -> str | None:
-        from pde_search.camera import InvalidParameter
+        from pde_search.errors import InvalidParameter
         from pde_search.geo import LocalFrame
         from pde_search.geojson import plan_geojson
         from pde_search.optimizers import Cancelled
         from pde_search.planner import make_plan
-        from pde_search.problem import Problem
+        from pde_search.model.problem import Problem
 
         s = self.settings
         run = _Run(job)

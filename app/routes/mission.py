@@ -3,7 +3,7 @@
 - ``GET /plans/{id}/mission.plan`` (QGroundControl), ``/mission.waypoints`` (Mission
   Planner), ``/path.gpx``, ``/path.kml``; query parameters ``autopilot`` (px4 |
   ardupilot), ``rtl``, ``hold_s``, ``takeoff``, ``speed_mps`` shape the two mission
-  files (see :mod:`pde_search.mission`). 404 unknown plan, 409 not finished.
+  files (see :mod:`pde_search.flight.mission`). 404 unknown plan, 409 not finished.
 - ``POST /plans/{id}/upload`` with ``{"vehicle": "<name>", "autopilot": "px4"}``: the
   vehicle is one of the names the operator configured in ``PDE_VEHICLES``; a request
   can never give an address, port or path (unknown fields are rejected). Needs the API
@@ -26,10 +26,10 @@ from pydantic import Field
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
-from pde_search.camera import InvalidParameter
-from pde_search.export import EXTENSIONS, render
-from pde_search.mavlink_upload import MissionRejected, VehicleNotResponding, upload_mission
-from pde_search.mission import build_mission
+from pde_search.errors import InvalidParameter
+from pde_search.flight.export import EXTENSIONS, render
+from pde_search.flight.mavlink_upload import MissionRejected, VehicleNotResponding, upload_mission
+from pde_search.flight.mission import build_mission
 
 from .. import store
 from ..deps import get_db, get_finished_plan_geojson, require_token

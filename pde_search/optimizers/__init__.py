@@ -1,7 +1,7 @@
 """Optimisers, selectable by name (``algorithm`` in the CLI and the API)."""
 from __future__ import annotations
 
-from ..camera import InvalidParameter
+from ..errors import InvalidParameter
 from .base import Cancelled, OptimizeResult, Optimizer, Progress
 from .de import CartesianDE
 from .ga import GA

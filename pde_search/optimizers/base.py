@@ -4,7 +4,7 @@ An optimiser is a solver object with clear state, in the style of scipy's
 ``DifferentialEvolutionSolver``: ``init_population()`` then one ``step()`` per
 iteration, ``solve()`` running the whole budget with a progress callback after every
 iteration and a cancel check. Every optimiser searches the same gene space (see
-:mod:`pde_search.path`) with the same fast evaluator, so the worker and the CLI need
+:mod:`pde_search.model.path`) with the same fast evaluator, so the worker and the CLI need
 no special case for any of them.
 """
 from __future__ import annotations
@@ -15,10 +15,10 @@ from typing import Callable, ClassVar, NamedTuple
 
 import numpy as np
 
-from ..camera import InvalidParameter
-from ..fitness import FastEvaluator
-from ..path import Path, gene_bounds, uniform_genes
-from ..problem import Problem
+from ..errors import InvalidParameter
+from ..model.fitness import FastEvaluator
+from ..model.path import Path, gene_bounds, uniform_genes
+from ..model.problem import Problem
 
 
 class Progress(NamedTuple):

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..path import decode_args, decode_into
+from ..model.path import decode_args, decode_into
 from .base import Optimizer
 from .pde import rand1_bin_trial
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..camera import InvalidParameter
+from ..errors import InvalidParameter
 from .patterns import ExpandingSquare, ParallelTrack, polyline_genes
 from .pde import PolarDE
 

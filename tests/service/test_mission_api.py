@@ -18,8 +18,8 @@ from pymavlink.dialects.v20 import common as mav
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the MAVLink peers
 from mavsdk_peer import MavsdkAutopilot, assert_same_items, free_udp_port, mavsdk_ground_station  # noqa: E402
 
-from pde_search.export import FILE_FRAME  # noqa: E402
-from pde_search.mission import build_mission  # noqa: E402
+from pde_search.flight.export import FILE_FRAME  # noqa: E402
+from pde_search.flight.mission import build_mission  # noqa: E402
 
 TOKEN = "s3cret-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}

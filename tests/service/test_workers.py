@@ -17,8 +17,8 @@ from pde_search.geo import math_rad
 from pde_search.geojson import plan_geojson
 from pde_search.planner import make_plan
 from pde_search.presets import EXPERIMENT_LKP, get_preset
-from pde_search.problem import Problem
-from pde_search.reference import reference_curve
+from pde_search.model.problem import Problem
+from pde_search.model.reference import reference_curve
 
 from .conftest import EXPERIMENT_SMALL, TestClient, settings_for, wait_for
 

@@ -4,7 +4,7 @@
 
 - ``plan``: QGroundControl plan JSON (fileType "Plan", version 1; mission version 2
   with plannedHomePosition and SimpleItems only; empty geoFence and rallyPoints blocks
-  at version 2, which importers require). Items are :func:`pde_search.mission.build_mission`
+  at version 2, which importers require). Items are :func:`pde_search.flight.mission.build_mission`
   without ArduPilot's seq-0 home item (a .plan carries home in plannedHomePosition).
 - ``waypoints``: Mission Planner text (``QGC WPL 110``; row 0 the home position = the
   UAV start; 12 tab-separated columns: index, current, frame, command, param1..4,
@@ -31,7 +31,7 @@ import json
 import math
 import xml.etree.ElementTree as ET
 
-from .camera import InvalidParameter
+from ..errors import InvalidParameter
 from .mission import (
     FIRMWARE_TYPE,
     MAV_CMD_NAV_WAYPOINT,
@@ -285,7 +285,7 @@ _RENDERERS = {"plan": render_qgc_plan, "waypoints": render_waypoints, "gpx": ren
 def render(doc: dict, fmt: str, *, autopilot: str = "px4", **mission_options) -> tuple[str, str]:
     """(content, media_type) of the plan ``doc`` in ``fmt`` (plan | waypoints | gpx | kml).
 
-    mission_options go to :func:`pde_search.mission.build_mission` (rtl, hold_s,
+    mission_options go to :func:`pde_search.flight.mission.build_mission` (rtl, hold_s,
     takeoff, speed_mps); they only shape the two mission files.
     """
     if fmt not in _RENDERERS:

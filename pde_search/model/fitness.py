@@ -10,7 +10,7 @@ probability of that look.
 
 The covering rule is the one every evaluator shares: cell (i, j) is covered by
 look k when its centre moved by k v dt lies in the closed footprint polygon F_k;
-the point-in-polygon test is the same arithmetic as in :mod:`pde_search.reference`.
+the point-in-polygon test is the same arithmetic as in :mod:`pde_search.model.reference`.
 """
 from __future__ import annotations
 

@@ -59,7 +59,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
-from .camera import InvalidParameter
+from ..errors import InvalidParameter
 
 # MAVLink constants (common.xml); tests check them against pymavlink's dialect.
 MAV_FRAME_GLOBAL_INT = 5
