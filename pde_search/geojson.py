@@ -57,10 +57,11 @@ def plan_geojson(plan: Plan) -> dict:
         ),
     ]
     k = np.arange(n + 1)
+    t_belief = problem.t_start_s + k * dt  # belief time: seconds since last seen
     features.append(
         _feature(
             {"type": "LineString",
-             "coordinates": _lonlat(frame, problem.mu0_xy[0] + k * vx * dt, problem.mu0_xy[1] + k * vy * dt)},
+             "coordinates": _lonlat(frame, problem.mu0_xy[0] + t_belief * vx, problem.mu0_xy[1] + t_belief * vy)},
             kind="target_track", speed_mps=float(np.hypot(vx, vy)),
             course_deg=compass_deg(float(np.arctan2(vy, vx))) if (vx or vy) else None,
             t_s=[float(t) for t in k * dt],

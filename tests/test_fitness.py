@@ -45,6 +45,7 @@ def problems(draw):
         rho_max_m=draw(st.floats(0.5, 10)),
         max_turn_deg=draw(st.one_of(st.none(), st.floats(5, 180))),
         camera=cam,
+        t_start_s=draw(st.sampled_from([0.0, 0.0, 7.5, 60.0])),
     )
 
 

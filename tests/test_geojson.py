@@ -13,7 +13,7 @@ from pde_search.presets import EXPERIMENT_LKP, SCENARIO_SW_CORNER, get_preset
 
 PROBLEM_KEYS = {
     "width_m", "height_m", "cell_m", "start_xy", "mu0_xy", "sigma_m", "target_velocity_xy_mps", "dt_s", "looks",
-    "altitude_m", "rho_min_m", "rho_max_m", "max_turn_deg", "detection_probability_per_look", "camera",
+    "altitude_m", "rho_min_m", "rho_max_m", "max_turn_deg", "detection_probability_per_look", "camera", "t_start_s",
 }
 CAMERA_KEYS = {"hfov_deg", "vfov_deg", "tilt_deg", "ttp", "v50", "target_area_m2"}
 

@@ -38,10 +38,12 @@ def axis_masses(n_cells: int, cell_m: float, extent_m: float, mu: float, sigma: 
 
 
 class Belief:
-    """The initial belief b0 of a problem on its grid.
+    """The initial belief b0 of a problem on its grid, and how it moves.
 
     mass_x (nx,), mass_y (ny,): 1-D cell masses; cell (i, j) has mass
-    ``mass_x[i] * mass_y[j]``, centre ``((i + 0.5) c, (j + 0.5) c)``.
+    ``mass_x[i] * mass_y[j]``, centre ``((i + 0.5) c, (j + 0.5) c)``. b0 is the belief
+    at the reference time t = 0 (the person last seen at mu0); at time t it is b0
+    translated by ``velocity_xy * t`` (m/s, the target drift), untruncated.
     """
 
     def __init__(self, problem: Problem):
@@ -51,6 +53,7 @@ class Belief:
         self.nx, self.ny, self.cell_m = nx, ny, c
         self.mass_x = axis_masses(nx, c, problem.width_m, problem.mu0_xy[0], problem.sigma_m)
         self.mass_y = axis_masses(ny, c, problem.height_m, problem.mu0_xy[1], problem.sigma_m)
+        self.velocity_xy = (float(problem.target_velocity_xy_mps[0]), float(problem.target_velocity_xy_mps[1]))
 
     def centres_x(self) -> np.ndarray:
         return (np.arange(self.nx) + 0.5) * self.cell_m

@@ -50,12 +50,12 @@ def footprint_vertices(x, y, psi, r1, delta1, r2, delta2, vx, vy):
 
 
 @nb.njit(cache=True)
-def detection_curve(xs, ys, psis, geom, mass_x, mass_y, shift_x, shift_y, cell, p_d, curve):
+def detection_curve(xs, ys, psis, geom, mass_x, mass_y, shift0_x, shift0_y, shift_x, shift_y, cell, p_d, curve):
     """Fill ``curve[k-1]`` with P_k, the cumulative detection probability after look k.
 
     xs, ys, psis: waypoints 0..N (m, rad); geom = (r1, delta1, r2, delta2);
-    mass_x (nx,), mass_y (ny,): separable cell masses; shift_x/y: target drift per
-    look, v * dt (m); cell: cell side (m); p_d: detection probability per look.
+    mass_x (nx,), mass_y (ny,): separable cell masses; shift0_x/y: target drift at the
+    mission start, v * t_start (m); shift_x/y: target drift per look, v * dt (m); cell: cell side (m); p_d: detection probability per look.
     Returns J = P_N.
     """
     n_looks = xs.shape[0] - 1
@@ -82,8 +82,8 @@ def detection_curve(xs, ys, psis, geom, mass_x, mass_y, shift_x, shift_y, cell, 
         for e in range(4):
             ex[e] = vx[(e + 1) % 4] - vx[e]
             ey[e] = vy[(e + 1) % 4] - vy[e]
-        sx = k * shift_x
-        sy = k * shift_y
+        sx = shift0_x + k * shift_x
+        sy = shift0_y + k * shift_y
         ymin = min(min(vy[0], vy[1]), min(vy[2], vy[3]))
         ymax = max(max(vy[0], vy[1]), max(vy[2], vy[3]))
         j0 = max(int(math.floor((ymin - sy) / cell - 0.5)), 0)
@@ -177,7 +177,7 @@ def detection_curve(xs, ys, psis, geom, mass_x, mass_y, shift_x, shift_y, cell, 
 
 
 @nb.njit(cache=True, parallel=True)
-def _population_fitness(genes, dargs, geom, mass_x, mass_y, shift_x, shift_y, cell, p_d, out):
+def _population_fitness(genes, dargs, geom, mass_x, mass_y, shift0_x, shift0_y, shift_x, shift_y, cell, p_d, out):
     n_pop = genes.shape[0]
     n_looks = genes.shape[1] // 2
     for p in nb.prange(n_pop):
@@ -187,7 +187,8 @@ def _population_fitness(genes, dargs, geom, mass_x, mass_y, shift_x, shift_y, ce
         curve = np.empty(n_looks)
         decode_into(genes[p], dargs[0], dargs[1], dargs[2], dargs[3], dargs[4], dargs[5], dargs[6], dargs[7],
                     xs, ys, psis)
-        out[p] = detection_curve(xs, ys, psis, geom, mass_x, mass_y, shift_x, shift_y, cell, p_d, curve)
+        out[p] = detection_curve(xs, ys, psis, geom, mass_x, mass_y, shift0_x, shift0_y, shift_x, shift_y, cell,
+                                 p_d, curve)
     return out
 
 
@@ -207,6 +208,8 @@ class FastEvaluator:
         self.geom = np.array([fp.r1, fp.delta1, fp.r2, fp.delta2])
         self.shift_x = float(problem.target_velocity_xy_mps[0] * problem.dt_s)
         self.shift_y = float(problem.target_velocity_xy_mps[1] * problem.dt_s)
+        self.shift0_x = float(problem.target_velocity_xy_mps[0] * problem.t_start_s)
+        self.shift0_y = float(problem.target_velocity_xy_mps[1] * problem.t_start_s)
         self.p_d = float(problem.detection_probability)
         self.cell = float(problem.cell_m)
         self.dargs = np.array(decode_args(problem), dtype=np.float64)
@@ -216,8 +219,8 @@ class FastEvaluator:
         """P_1..P_N for waypoints 0..N (arrays of length N+1)."""
         xs, ys, psis = (np.ascontiguousarray(a, dtype=np.float64) for a in (xs, ys, psis))
         out = np.empty(len(xs) - 1)
-        detection_curve(xs, ys, psis, self.geom, self.mass_x, self.mass_y, self.shift_x, self.shift_y,
-                        self.cell, self.p_d, out)
+        detection_curve(xs, ys, psis, self.geom, self.mass_x, self.mass_y, self.shift0_x, self.shift0_y,
+                        self.shift_x, self.shift_y, self.cell, self.p_d, out)
         self.evaluations += 1
         return out
 
@@ -229,7 +232,7 @@ class FastEvaluator:
         """J for each row of a (P, 2N) gene array."""
         genes = np.ascontiguousarray(genes, dtype=np.float64)
         out = np.empty(genes.shape[0])
-        _population_fitness(genes, self.dargs, self.geom, self.mass_x, self.mass_y, self.shift_x, self.shift_y,
-                            self.cell, self.p_d, out)
+        _population_fitness(genes, self.dargs, self.geom, self.mass_x, self.mass_y, self.shift0_x, self.shift0_y,
+                            self.shift_x, self.shift_y, self.cell, self.p_d, out)
         self.evaluations += genes.shape[0]
         return out

@@ -13,6 +13,8 @@ from ..errors import InvalidParameter
 
 #: Largest number of looks a problem may have (a sanity bound, not a physical one).
 MAX_LOOKS = 2000
+#: Latest mission start after the person was last seen (s): 7 days.
+MAX_START_S = 7 * 24 * 3600.0
 
 
 def _finite(name: str, value: float) -> float:
@@ -53,6 +55,7 @@ class Problem:
     cell_m: float = 1.0
     max_turn_deg: float | None = None
     camera: Camera = field(default_factory=Camera)
+    t_start_s: float = 0.0
 
     def __post_init__(self):
         self.validate()
@@ -81,6 +84,10 @@ class Problem:
                 raise InvalidParameter(
                     name, f"({x}, {y}) lies outside the search area [0, {self.width_m}] x [0, {self.height_m}]"
                 )
+        t0 = _finite("t_start_s", self.t_start_s)
+        if not 0 <= t0 <= MAX_START_S:
+            raise InvalidParameter("t_start_s", f"must be in [0, {MAX_START_S:g}] s after the person was last seen, "
+                                                f"got {t0}")
         if self.max_turn_deg is not None:
             t = _finite("max_turn_deg", self.max_turn_deg)
             if not (0 < t <= 180):

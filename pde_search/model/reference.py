@@ -1,18 +1,17 @@
 """Reference evaluator: plain numpy over the whole grid, written to be obviously right.
 
-It is the test oracle for every other evaluator (SPEC section 4). For each look k it
-moves every cell centre by k v dt, tests it against the footprint F_k (closed convex
-polygon: all edge cross products >= 0), counts the looks n covering each cell, and
-sums ``mass * (1 - (1 - P_D)**n)``. Memory and time grow with the map area; use it
-for tests and benchmarks only.
+It is the test oracle for every other evaluator (SPEC section 4). For each look i,
+in time order, it moves every cell centre by the drift ``v t_i``, tests it against the
+look's footprint F_i (closed convex polygon: all edge cross products >= 0), multiplies
+the survival of each covered cell by ``1 - P_D,i``, and sums ``mass * (1 - survival)``.
+Memory and time grow with the map area; use it for tests and benchmarks only.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .belief import Belief
-from .camera import footprint_polygon
-from .problem import Problem
+from .looks import Looks, path_looks
 
 
 def covered_mask(polygon: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
@@ -25,40 +24,53 @@ def covered_mask(polygon: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndar
     return inside
 
 
-def covered_cells(problem: Problem, xs, ys, psis):
-    """Yield (mass, covered) for looks k = 1..N: the (ny, nx) cell masses and the mask of
-    cells whose centre, moved by k v dt, lies in the footprint F_k."""
-    belief = Belief(problem)
-    mass = belief.grid()
+def covered_by_looks(belief: Belief, looks: Looks):
+    """Yield (i, covered) for each look in time order: the (ny, nx) mask of cells whose centre,
+    moved by v t_i, lies in the footprint F_i."""
     cx, cy = np.meshgrid(belief.centres_x(), belief.centres_y())
-    shape = problem.footprint
-    shift_x = problem.target_velocity_xy_mps[0] * problem.dt_s
-    shift_y = problem.target_velocity_xy_mps[1] * problem.dt_s
-    for k in range(1, len(xs)):
-        polygon = footprint_polygon(shape, xs[k], ys[k], psis[k])
-        yield mass, covered_mask(polygon, cx + k * shift_x, cy + k * shift_y)
+    vx, vy = belief.velocity_xy
+    for i in np.argsort(looks.t_s, kind="stable"):
+        t = looks.t_s[i]
+        yield int(i), covered_mask(looks.polygon(i), cx + vx * t, cy + vy * t)
 
 
-def reference_curve(problem: Problem, xs, ys, psis) -> np.ndarray:
-    """Cumulative detection probability P_1..P_N for waypoints 0..N."""
-    q = 1.0 - problem.detection_probability
-    looks_seen, curve = 0, []
-    for mass, covered in covered_cells(problem, xs, ys, psis):
-        looks_seen = looks_seen + covered
-        curve.append(float(np.sum(mass * (1.0 - q**looks_seen))))
+def looks_curve(belief: Belief, looks: Looks) -> np.ndarray:
+    """Cumulative detection probability after each look, looks ordered by time (stable)."""
+    mass = belief.grid()
+    survival = np.ones_like(mass)
+    curve = []
+    for i, covered in covered_by_looks(belief, looks):
+        survival = np.where(covered, survival * (1.0 - looks.p_d[i]), survival)
+        curve.append(float(np.sum(mass * (1.0 - survival))))
     return np.array(curve)
 
 
-def reference_first_detection(problem: Problem, xs, ys, psis) -> np.ndarray:
-    """First-detection probabilities p_1..p_N, each computed on its own.
+def looks_survival(belief: Belief, looks: Looks) -> np.ndarray:
+    """(ny, nx) probability that a target in each cell survived (was not detected by) every look."""
+    survival = np.ones((belief.ny, belief.nx))
+    for i, covered in covered_by_looks(belief, looks):
+        survival = np.where(covered, survival * (1.0 - looks.p_d[i]), survival)
+    return survival
 
-    p_k = sum over cells of mass * (1 - P_D)**n_{k-1} * P_D * [cell covered at look k]:
-    the target survived the k - 1 earlier looks and is seen at look k.
-    """
-    p_d = problem.detection_probability
-    looks_seen, first = 0, []
-    for mass, covered in covered_cells(problem, xs, ys, psis):
-        survived = (1.0 - p_d) ** looks_seen
-        first.append(float(np.sum(np.where(covered, mass * survived * p_d, 0.0))))
-        looks_seen = looks_seen + covered
+
+def looks_first_detection(belief: Belief, looks: Looks) -> np.ndarray:
+    """First-detection probabilities, looks ordered by time, each computed on its own:
+    sum over the cells of look i of mass * survival before i * P_D,i."""
+    mass = belief.grid()
+    survival = np.ones_like(mass)
+    first = []
+    for i, covered in covered_by_looks(belief, looks):
+        first.append(float(np.sum(np.where(covered, mass * survival * looks.p_d[i], 0.0))))
+        survival = np.where(covered, survival * (1.0 - looks.p_d[i]), survival)
     return np.array(first)
+
+
+# ------------------------------------------------- the paper's path (waypoints 0..N)
+def reference_curve(problem, xs, ys, psis) -> np.ndarray:
+    """Cumulative detection probability P_1..P_N of the paper's path (waypoints 0..N)."""
+    return looks_curve(Belief(problem), path_looks(problem, xs, ys, psis))
+
+
+def reference_first_detection(problem, xs, ys, psis) -> np.ndarray:
+    """First-detection probabilities p_1..p_N of the paper's path, each computed on its own."""
+    return looks_first_detection(Belief(problem), path_looks(problem, xs, ys, psis))
