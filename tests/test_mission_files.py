@@ -17,7 +17,7 @@ from pde_search import cli
 from pde_search.errors import InvalidParameter
 from pde_search.flight.export import FILE_FRAME, MEDIA_TYPES, render
 from pde_search.geojson import plan_geojson
-from pde_search.flight.mission import MAV_FRAME_GLOBAL_INT, MissionItem, build_mission, degE7
+from pde_search.flight.mission import MAV_FRAME_GLOBAL_INT, MissionItem, build_fence, build_mission, degE7, mission_spec
 from pde_search.planner import make_plan
 from pde_search.presets import get_preset
 
@@ -69,7 +69,9 @@ def test_qgc_plan_structure(doc):
     assert m["cruiseSpeed"] > 0 and m["hoverSpeed"] > 0
     lon0, lat0 = waypoint_features(doc)[0]["geometry"]["coordinates"]
     assert m["plannedHomePosition"][:2] == [degE7(lat0) / 1e7, degE7(lon0) / 1e7] and len(m["plannedHomePosition"]) == 3
-    assert plan["geoFence"] == {"version": 2, "circles": [], "polygons": []}
+    fence = build_fence(doc)
+    assert plan["geoFence"] == {"version": 2, "circles": [], "polygons": [
+        {"inclusion": True, "version": 1, "polygon": [[it.x / 1e7, it.y / 1e7] for it in fence]}]}
     assert plan["rallyPoints"] == {"version": 2, "points": []}
     items = build_mission(doc)
     assert len(m["items"]) == len(items)
@@ -81,10 +83,14 @@ def test_qgc_plan_structure(doc):
 
 
 def test_qgc_plan_through_mavsdk_importer(doc, generic_importer):
-    items = build_mission(doc, hold_s=2.0)
-    imported = generic_importer.import_qgroundcontrol_mission_from_string(render(doc, "plan", hold_s=2.0)[0])
+    items = build_mission(doc, rtl=False)
+    imported = generic_importer.import_qgroundcontrol_mission_from_string(render(doc, "plan", rtl=False)[0])
     assert_same_items(imported.mission_items, in_file_frames(items))  # lat/lon back to the same degE7
-    assert imported.geofence_items == [] and imported.rally_items == []
+    # the geofence: one inclusion polygon, its vertices back to the same degE7
+    fence = build_fence(doc)
+    assert [(g.command, g.param1, g.x, g.y) for g in imported.geofence_items] == [
+        (mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 4.0, it.x, it.y) for it in fence]
+    assert imported.rally_items == []
 
 
 def test_qgc_plan_ardupilot_through_mavsdk_importer(doc, ardupilot_importer):
@@ -124,9 +130,9 @@ def test_waypoints_text_layout(doc):
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_waypoints_through_mavsdk_importer(doc, generic_importer, autopilot):
-    content = render(doc, "waypoints", autopilot=autopilot, hold_s=1.0)[0]
+    content = render(doc, "waypoints", autopilot=autopilot, takeoff=False)[0]
     imported = generic_importer.import_mission_planner_mission_from_string(content).mission_items
-    assert_same_items(imported, expected_waypoints_rows(doc, autopilot, hold_s=1.0))
+    assert_same_items(imported, expected_waypoints_rows(doc, autopilot, takeoff=False))
 
 
 def test_waypoints_ardupilot_through_ardupilot_importer(doc, ardupilot_importer):
@@ -166,15 +172,21 @@ def test_gpx_through_gpxpy(doc):
     assert media == "application/gpx+xml"
     g = gpxpy.parse(content)
     assert g.version == "1.1"
-    feats = waypoint_features(doc)
-    assert len(g.waypoints) == len(feats) == len(g.routes[0].points) == len(g.tracks[0].segments[0].points)
-    for pts in (g.waypoints, g.routes[0].points, g.tracks[0].segments[0].points):
-        for p, f in zip(pts, feats):
-            lon, lat = f["geometry"]["coordinates"]
-            assert abs(p.latitude - lat) < 1e-7 and abs(p.longitude - lon) < 1e-7
+    spec = mission_spec(doc)
+    wps = spec.waypoints
+    assert len(g.waypoints) == len(wps) == len(g.routes[0].points)
+    for pts in (g.waypoints, g.routes[0].points):
+        for p, w in zip(pts, wps):
+            assert abs(p.latitude - w.lat) < 1e-7 and abs(p.longitude - w.lon) < 1e-7
             assert p.time is None and p.elevation is None
-    assert g.waypoints[0].name == "Start" and g.waypoints[5].name == "Look 5"
-    assert f"t={feats[5]['properties']['t_s']:g} s" in g.waypoints[5].description
+    assert g.waypoints[0].name == "Start" and g.waypoints[2].name == "WP 2"
+    assert f"t={wps[2].t_s:g} s" in g.waypoints[2].description
+    assert f"leg speed {spec.speeds[1]:g} m/s" in g.waypoints[2].description
+    track = [f for f in doc["features"] if f["properties"]["kind"] == "flown_track"]
+    want = track[0]["geometry"]["coordinates"] if track else [[w.lon, w.lat] for w in wps]
+    got = g.tracks[0].segments[0].points
+    assert len(got) == len(want)
+    assert all(abs(p.latitude - lat) < 1e-7 and abs(p.longitude - lon) < 1e-7 for p, (lon, lat, *_) in zip(got, want))
 
 
 def test_kml_through_etree(doc):
@@ -188,17 +200,17 @@ def test_kml_through_etree(doc):
 
     path_pm = root.find(f".//{KML}Placemark[@id='path']")
     line = coords(path_pm.find(f"{KML}LineString/{KML}coordinates").text)
-    path_feature = next(f for f in doc["features"] if f["properties"]["kind"] == "path")
-    assert len(line) == len(path_feature["geometry"]["coordinates"])
-    for (lon, lat, alt), (elon, elat) in zip(line, path_feature["geometry"]["coordinates"]):
-        assert abs(lon - elon) < 1e-7 and abs(lat - elat) < 1e-7 and alt == doc["plan"]["problem"]["altitude_m"]
+    wps = mission_spec(doc).waypoints
+    assert len(line) == len(wps)
+    for (lon, lat, alt), w in zip(line, wps):
+        assert abs(lon - w.lon) < 1e-7 and abs(lat - w.lat) < 1e-7 and alt == doc["plan"]["problem"]["altitude_m"]
     assert path_pm.find(f"{KML}LineString/{KML}altitudeMode").text == "relativeToGround"
-    for f in waypoint_features(doc):
-        pm = root.find(f".//{KML}Placemark[@id='wp{f['properties']['index']}']")
+    for w in wps:
+        pm = root.find(f".//{KML}Placemark[@id='wp{w.index}']")
         (lon, lat, _alt), = coords(pm.find(f"{KML}Point/{KML}coordinates").text)
-        assert abs(lon - f["geometry"]["coordinates"][0]) < 1e-7 and abs(lat - f["geometry"]["coordinates"][1]) < 1e-7
+        assert abs(lon - w.lon) < 1e-7 and abs(lat - w.lat) < 1e-7
     footprints = [f for f in doc["features"] if f["properties"]["kind"] == "footprint"]
-    assert len(footprints) == doc["plan"]["problem"]["looks"]
+    assert footprints
     for f in footprints:
         pm = root.find(f".//{KML}Placemark[@id='fp{f['properties']['look']}']")
         ring = coords(pm.find(f".//{KML}LinearRing/{KML}coordinates").text)
@@ -227,7 +239,8 @@ def test_cli_export_bad_plan_is_a_clear_error(tmp_path, capsys):
 
 def test_render_errors_name_the_field(doc):
     for kwargs, field in (({"fmt": "csv"}, "format"), ({"fmt": "plan", "autopilot": "inav"}, "autopilot"),
-                          ({"fmt": "plan", "loiter": 3}, "loiter"), ({"fmt": "gpx", "hold_s": -2}, "hold_s")):
+                          ({"fmt": "plan", "loiter": 3}, "loiter"), ({"fmt": "gpx", "hold_s": 2}, "hold_s"),
+                          ({"fmt": "plan", "fence_margin_m": -2}, "fence_margin_m")):
         with pytest.raises(InvalidParameter) as e:
             render(doc, **kwargs)
         assert e.value.field == field

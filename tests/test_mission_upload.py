@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import common as mav
 from mavsdk_peer import LossyRelay, MavsdkAutopilot, ScriptedVehicle, assert_same_items, free_udp_port
 from pde_search.geojson import plan_geojson
 from pde_search.flight.mavlink_upload import MissionRejected, VehicleNotResponding, upload_mission
-from pde_search.flight.mission import build_mission
+from pde_search.flight.mission import build_fence, build_mission, mission_spec
 from pde_search.planner import make_plan
 from pde_search.presets import get_preset
 
@@ -30,7 +30,7 @@ def vehicle():
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 def test_mavsdk_vehicle_receives_exactly_the_plan(doc, vehicle, autopilot):
-    items = build_mission(doc, autopilot=autopilot, hold_s=1.5)
+    items = build_mission(doc, autopilot=autopilot)
     report = upload_mission(items, vehicle.url, timeout_s=15)
     result, got = vehicle.wait_mission()
     assert result == MissionRawServerResult.SUCCESS
@@ -38,20 +38,23 @@ def test_mavsdk_vehicle_receives_exactly_the_plan(doc, vehicle, autopilot):
     assert report.result == "MAV_MISSION_ACCEPTED" and report.count == len(items)
     assert (report.vehicle_system, report.vehicle_component) == (1, 1)
     assert report.requests == list(range(len(items))) and report.resent == 0
-    # and the things the issue names, read back from what the vehicle holds
-    waypoints = sorted((f for f in doc["features"] if f["properties"]["kind"] == "waypoint"),
-                       key=lambda f: f["properties"]["index"])
+    # and the things the issue names, read back from what the vehicle holds: the mission's
+    # waypoints (turns only), the camera timer of dt, the gimbal
+    spec = mission_spec(doc)
     nav = [g for g in got if g.command == mav.MAV_CMD_NAV_WAYPOINT and g.frame == mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT]
-    assert len(nav) == len(waypoints) - 1
-    for g, f in zip(nav, waypoints[1:]):
-        lon, lat = f["geometry"]["coordinates"]
-        assert (g.x, g.y) == (round(lat * 1e7), round(lon * 1e7))
-        assert g.z == f["properties"]["altitude_m"]
-        assert abs(g.param4 - f["properties"]["heading_deg"]) < 1e-4
+    assert len(nav) == len(spec.waypoints) - 1
+    for g, w in zip(nav, spec.waypoints[1:]):
+        assert (g.x, g.y) == (round(w.lat * 1e7), round(w.lon * 1e7))
+        assert g.z == w.altitude_m
+    dt = doc["plan"]["problem"]["dt_s"]
+    cmds = [g.command for g in got]
     if autopilot == "ardupilot":
-        yaws = [g.param1 for g in got if g.command == mav.MAV_CMD_CONDITION_YAW]
-        want = [f["properties"]["heading_deg"] for f in waypoints[1:]]
-        assert len(yaws) == len(want) and all(abs(a - b) < 1e-4 for a, b in zip(yaws, want))
+        start = got[cmds.index(mav.MAV_CMD_IMAGE_START_CAPTURE)]
+        assert start.param2 == dt and cmds.index(mav.MAV_CMD_IMAGE_START_CAPTURE) < cmds.index(mav.MAV_CMD_NAV_WAYPOINT, 1)
+        assert mav.MAV_CMD_IMAGE_STOP_CAPTURE in cmds
+    else:
+        assert got[cmds.index(mav.MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL)].param1 == 1000 * dt
+        assert cmds.index(mav.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE) < cmds.index(mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW)
 
 
 def test_upload_survives_a_lossy_link(doc, vehicle):
@@ -128,6 +131,42 @@ def test_rejection_names_the_ack_reason():
             upload_mission(build_mission_small(), v.url, timeout_s=5)
     assert e.value.reason == "MAV_MISSION_UNSUPPORTED_FRAME" and e.value.code == mav.MAV_MISSION_UNSUPPORTED_FRAME
     assert "MAV_MISSION_UNSUPPORTED_FRAME" in str(e.value)
+
+
+class FenceVehicle(ScriptedVehicle):
+    """A pymavlink vehicle that takes a geofence upload (MAV_MISSION_TYPE_FENCE) by the
+    mission protocol: requests every item of the announced type, then ACKs it."""
+
+    def __init__(self):
+        self.fence: list = []
+        self.count = 0
+
+        def on_count(conn, msg):
+            self.count, self.fence[:] = msg.count, []
+            self.mission_type = msg.mission_type
+            conn.mav.mission_request_int_send(msg.get_srcSystem(), msg.get_srcComponent(), 0, msg.mission_type)
+
+        def on_item(conn, msg):
+            self.fence.append(msg)
+            src, comp = msg.get_srcSystem(), msg.get_srcComponent()
+            if msg.seq + 1 < self.count:
+                conn.mav.mission_request_int_send(src, comp, msg.seq + 1, msg.mission_type)
+            else:
+                conn.mav.mission_ack_send(src, comp, mav.MAV_MISSION_ACCEPTED, msg.mission_type)
+
+        super().__init__(on_count=on_count, on_item=on_item)
+
+
+def test_geofence_upload_uses_the_fence_mission_type(doc):
+    fence = build_fence(doc)
+    with FenceVehicle() as v:
+        report = upload_mission(fence, v.url, timeout_s=5)
+    assert report.result == "MAV_MISSION_ACCEPTED" and v.mission_type == mav.MAV_MISSION_TYPE_FENCE
+    assert [(m.seq, m.command, m.mission_type, m.x, m.y, m.param1) for m in v.fence] == [
+        (it.seq, mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mav.MAV_MISSION_TYPE_FENCE, it.x, it.y, 4.0)
+        for it in fence]
+    with pytest.raises(ValueError, match="mission type"):
+        upload_mission(build_mission(doc)[:2] + fence[2:], "udpout:127.0.0.1:9", timeout_s=1)
 
 
 def test_items_must_be_numbered(doc):

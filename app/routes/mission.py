@@ -2,8 +2,9 @@
 
 - ``GET /plans/{id}/mission.plan`` (QGroundControl), ``/mission.waypoints`` (Mission
   Planner), ``/path.gpx``, ``/path.kml``; query parameters ``autopilot`` (px4 |
-  ardupilot), ``rtl``, ``hold_s``, ``takeoff``, ``speed_mps`` shape the two mission
-  files (see :mod:`pde_search.flight.mission`). 404 unknown plan, 409 not finished.
+  ardupilot), ``rtl``, ``takeoff`` shape the two mission files and ``fence_margin_m``
+  the .plan's geofence (see :mod:`pde_search.flight.mission`); speeds, holds and yaw
+  are the plan's own. 404 unknown plan, 409 not finished.
 - ``POST /plans/{id}/upload`` with ``{"vehicle": "<name>", "autopilot": "px4"}``: the
   vehicle is one of the names the operator configured in ``PDE_VEHICLES``; a request
   can never give an address, port or path (unknown fields are rejected). Needs the API
@@ -29,7 +30,7 @@ from starlette.concurrency import run_in_threadpool
 from pde_search.errors import InvalidParameter
 from pde_search.flight.export import EXTENSIONS, render
 from pde_search.flight.mavlink_upload import MissionRejected, VehicleNotResponding, upload_mission
-from pde_search.flight.mission import build_mission
+from pde_search.flight.mission import FENCE_MARGIN_M, build_fence, build_mission, mission_spec
 
 from .. import store
 from ..deps import get_db, get_finished_plan_geojson, require_token
@@ -40,7 +41,7 @@ from ..settings import Settings, get_settings
 router = APIRouter(tags=["mission"])
 
 Autopilot = Literal["px4", "ardupilot"]
-MISSION_OPTIONS = ("rtl", "hold_s", "takeoff", "speed_mps")
+MISSION_OPTIONS = ("rtl", "takeoff", "fence_margin_m", "fence")
 #: how long the whole upload may take at most (s); the request's timeout_s is capped to it
 MAX_UPLOAD_TIMEOUT_S = 120.0
 
@@ -51,12 +52,11 @@ _busy_lock = threading.Lock()
 def mission_options(
     autopilot: Autopilot = Query("px4", description="mission flavour: px4 or ardupilot"),
     rtl: bool = Query(True, description="end with return-to-launch"),
-    hold_s: float = Query(0.0, ge=0, le=3600, allow_inf_nan=False, description="hold time at every look (s)"),
     takeoff: bool = Query(True, description="start with a takeoff item (multirotor)"),
-    speed_mps: float | None = Query(None, gt=0, le=100, allow_inf_nan=False,
-                                    description="ground speed; default the plan's longest step / dt"),
+    fence_margin_m: float = Query(FENCE_MARGIN_M, ge=0, le=10_000, allow_inf_nan=False,
+                                  description="the .plan geofence: the search area grown by this margin (m)"),
 ) -> dict:
-    return {"autopilot": autopilot, "rtl": rtl, "hold_s": hold_s, "takeoff": takeoff, "speed_mps": speed_mps}
+    return {"autopilot": autopilot, "rtl": rtl, "takeoff": takeoff, "fence_margin_m": fence_margin_m}
 
 
 def _invalid(exc: InvalidParameter, where: str) -> RequestInvalid:
@@ -113,9 +113,10 @@ class UploadRequest(RequestModel):
     vehicle: str = Field(min_length=1, max_length=100, description="a vehicle name configured in PDE_VEHICLES")
     autopilot: Autopilot = Field("px4", description="mission flavour: px4 or ardupilot")
     rtl: bool = Field(True, description="end with return-to-launch")
-    hold_s: float = Field(0.0, ge=0, le=3600, description="hold time at every look (s)")
     takeoff: bool = Field(True, description="start with a takeoff item (multirotor)")
-    speed_mps: float | None = Field(None, gt=0, le=100, description="ground speed; default longest step / dt")
+    fence: bool = Field(False, description="also upload the search area (grown by fence_margin_m) as an inclusion "
+                                           "geofence (MAV_MISSION_TYPE_FENCE), after the mission")
+    fence_margin_m: float = Field(FENCE_MARGIN_M, ge=0, le=10_000, description="geofence margin around the area (m)")
     timeout_s: float = Field(30.0, ge=1, le=MAX_UPLOAD_TIMEOUT_S,
                              description="overall deadline of the upload (s), heartbeat wait included")
 
@@ -151,8 +152,9 @@ async def upload(plan_id: str, body: UploadRequest, doc: dict = Depends(get_fini
         known = ", ".join(sorted(vehicles)) or "none configured (PDE_VEHICLES)"
         raise HTTPException(404, f"unknown vehicle {body.vehicle!r}; vehicles: {known}")
     try:
-        items = build_mission(doc, autopilot=body.autopilot, rtl=body.rtl, hold_s=body.hold_s,
-                              takeoff=body.takeoff, speed_mps=body.speed_mps)
+        spec = mission_spec(doc, fence_margin_m=body.fence_margin_m)
+        items = build_mission(doc, autopilot=body.autopilot, rtl=body.rtl, takeoff=body.takeoff, spec=spec)
+        fence = build_fence(doc, spec=spec) if body.fence else []
     except InvalidParameter as exc:
         raise _invalid(exc, "body") from None
 
@@ -161,6 +163,10 @@ async def upload(plan_id: str, body: UploadRequest, doc: dict = Depends(get_fini
     try:
         report = await run_in_threadpool(upload_mission, items, connection, timeout_s=body.timeout_s,
                                          heartbeat_timeout_s=min(10.0, body.timeout_s))
+        fence_report = None
+        if fence:
+            fence_report = await run_in_threadpool(upload_mission, fence, connection, timeout_s=body.timeout_s,
+                                                   heartbeat_timeout_s=min(10.0, body.timeout_s))
     except VehicleNotResponding as exc:
         status, result, detail, extra = 504, "not_responding", _hide(str(exc), connection, body.vehicle), {}
     except MissionRejected as exc:
@@ -180,6 +186,7 @@ async def upload(plan_id: str, body: UploadRequest, doc: dict = Depends(get_fini
         return JSONResponse(status_code=status, content={"detail": detail, "result": result, **extra})
     return {"plan_id": plan_id, "vehicle": body.vehicle, "autopilot": body.autopilot, "result": result,
             "items": len(items), "ack": report.result, "elapsed_s": round(report.elapsed_s, 3),
+            "fence_items": len(fence), "fence_ack": fence_report.result if fence_report else None,
             "items_sent": report.items_sent, "resent": report.resent,
             "vehicle_system": report.vehicle_system, "vehicle_component": report.vehicle_component}
 

@@ -3,20 +3,24 @@
 ``render(doc, fmt, autopilot=..., **mission_options) -> (content, media_type)``:
 
 - ``plan``: QGroundControl plan JSON (fileType "Plan", version 1; mission version 2
-  with plannedHomePosition and SimpleItems only; empty geoFence and rallyPoints blocks
-  at version 2, which importers require). Items are :func:`pde_search.flight.mission.build_mission`
-  without ArduPilot's seq-0 home item (a .plan carries home in plannedHomePosition).
+  with plannedHomePosition and SimpleItems only; geoFence version 2 with the search
+  area (grown by the fence margin) as one inclusion polygon; an empty rallyPoints
+  block at version 2, which importers require). Items are
+  :func:`pde_search.flight.mission.build_mission` without ArduPilot's seq-0 home item
+  (a .plan carries home in plannedHomePosition).
 - ``waypoints``: Mission Planner text (``QGC WPL 110``; row 0 the home position = the
   UAV start; 12 tab-separated columns: index, current, frame, command, param1..4,
   lat, lon, alt, autocontinue). For ArduPilot the rows are exactly the mission items
   (its item 0 is home); for PX4 a home row is put in front of them.
-- ``gpx``: GPX 1.1: one ``wpt`` per waypoint (start and looks), the planned route as
-  ``rte`` and as a ``trk``. GPX times are absolute, a plan has only relative times, so
-  ``time`` is omitted; the look time t_k (s after the start), heading and altitude
-  above launch are in each point's ``desc``. No ``ele`` (that would be above sea level).
-- ``kml``: KML 2.2: the path as a LineString (altitude relative to ground), a Point
-  per waypoint, the camera footprints and the search area as polygons, the last known
-  position.
+- ``gpx``: GPX 1.1: one ``wpt`` per mission waypoint (the start and the legs' ends),
+  the mission route as ``rte``, and as ``trk`` the trajectory the flight model predicts
+  (the plan's ``flown_track``; the route when the plan has none). GPX times are
+  absolute, a plan has only relative times, so ``time`` is omitted; the planned time
+  (s after the start of the first leg), speed and altitude above launch are in each
+  point's ``desc``. No ``ele`` (that would be above sea level).
+- ``kml``: KML 2.2: the route as a LineString (altitude relative to ground), the
+  predicted flown track, a Point per waypoint, the camera footprints of the looks and
+  the search area as polygons, the last known position.
 
 Both mission files use the frame numbers ground stations write in their files:
 MAV_FRAME_GLOBAL_RELATIVE_ALT (3) for the items that the MAVLink upload sends in
@@ -39,12 +43,14 @@ from .mission import (
     MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
     MAV_FRAME_MISSION,
     MissionItem,
+    MissionSpec,
     build_mission,
     degE7,
-    home_position,
-    planned_speed_mps,
-    plan_waypoints,
+    mission_spec,
 )
+
+#: options that shape the mission files (see :func:`render`)
+MISSION_OPTIONS = ("rtl", "takeoff", "fence_margin_m")
 
 FORMATS = ("plan", "waypoints", "gpx", "kml")
 MEDIA_TYPES = {
@@ -71,8 +77,13 @@ def _file_frame(item: MissionItem) -> int:
     return FILE_FRAME.get(item.frame, item.frame)
 
 
-def _mission_items(doc: dict, autopilot: str, options: dict) -> list[MissionItem]:
-    return build_mission(doc, autopilot=autopilot, **options)
+def _spec(doc: dict, options: dict) -> MissionSpec:
+    return mission_spec(doc, **({"fence_margin_m": options["fence_margin_m"]} if "fence_margin_m" in options else {}))
+
+
+def _mission_items(doc: dict, autopilot: str, options: dict, spec: MissionSpec) -> list[MissionItem]:
+    return build_mission(doc, autopilot=autopilot, rtl=options.get("rtl", True),
+                         takeoff=options.get("takeoff", True), spec=spec)
 
 
 def _split_home(items: list[MissionItem], autopilot: str) -> list[MissionItem]:
@@ -89,9 +100,14 @@ def _json_param(v: float):
 
 
 def render_qgc_plan(doc: dict, autopilot: str = "px4", **options) -> str:
-    items = _split_home(_mission_items(doc, autopilot, options), autopilot)
-    lat, lon = home_position(doc)
-    speed = options.get("speed_mps") or planned_speed_mps(doc)
+    spec = _spec(doc, options)
+    items = _split_home(_mission_items(doc, autopilot, options, spec), autopilot)
+    lat, lon = spec.waypoints[0].lat, spec.waypoints[0].lon
+    speed = spec.speeds[0]
+    fence = []
+    if spec.fence:
+        fence = [{"inclusion": True, "polygon": [[degE7(a) / 1e7, degE7(b) / 1e7] for a, b in spec.fence],
+                  "version": 1}]
     out_items = []
     for n, it in enumerate(items, start=1):
         params = it.params()
@@ -120,7 +136,7 @@ def render_qgc_plan(doc: dict, autopilot: str = "px4", **options) -> str:
             "plannedHomePosition": [degE7(lat) / 1e7, degE7(lon) / 1e7, 0],
             "items": out_items,
         },
-        "geoFence": {"version": 2, "circles": [], "polygons": []},
+        "geoFence": {"version": 2, "circles": [], "polygons": fence},
         "rallyPoints": {"version": 2, "points": []},
     }
     return json.dumps(plan, indent=2, allow_nan=False) + "\n"
@@ -134,9 +150,10 @@ def _fmt(v: float) -> str:
 
 
 def render_waypoints(doc: dict, autopilot: str = "px4", **options) -> str:
-    items = _mission_items(doc, autopilot, options)
+    spec = _spec(doc, options)
+    items = _mission_items(doc, autopilot, options, spec)
     if autopilot == "px4":  # row 0 is always home in a Mission Planner file
-        lat, lon = home_position(doc)
+        lat, lon = spec.waypoints[0].lat, spec.waypoints[0].lon
         home = MissionItem(seq=0, frame=MAV_FRAME_GLOBAL_INT, command=MAV_CMD_NAV_WAYPOINT, current=1,
                            autocontinue=1, param1=0.0, param2=0.0, param3=0.0, param4=0.0,
                            x=degE7(lat), y=degE7(lon), z=0.0)
@@ -161,21 +178,39 @@ def _features(doc: dict, kind: str) -> list[dict]:
 
 
 def _point_label(index: int) -> str:
-    return "Start" if index == 0 else f"Look {index}"
+    return "Start" if index == 0 else f"WP {index}"
 
 
-def _point_desc(w) -> str:
+def _point_desc(w, speed: float | None = None) -> str:
     if w.index == 0:
-        return f"UAV start, heading {w.heading_deg:.1f} deg, {w.altitude_m:g} m above launch"
-    return f"look {w.index} at t={w.t_s:g} s, heading {w.heading_deg:.1f} deg, {w.altitude_m:g} m above launch"
+        return f"UAV start, {w.altitude_m:g} m above launch"
+    text = f"waypoint {w.index}, reached at t={w.t_s:g} s, leg heading {w.heading_deg:.1f} deg"
+    if speed is not None:
+        text += f", leg speed {speed:g} m/s"
+    if w.hold_s:
+        text += f", hold {w.hold_s:g} s"
+    if w.yaw_deg is not None:
+        text += f", yaw to {w.yaw_deg:.1f} deg"
+    return text + f", {w.altitude_m:g} m above launch"
+
+
+def _flown_track(doc: dict) -> list[list[float]] | None:
+    """[lon, lat] of the predicted flown trajectory (feature kind ``flown_track``), if any."""
+    for f in _features(doc, "flown_track"):
+        coords = (f.get("geometry") or {}).get("coordinates")
+        if isinstance(coords, list) and len(coords) >= 2:
+            return coords
+    return None
 
 
 def _deg(v: float) -> str:
     return f"{v:.9f}"
 
 
-def render_gpx(doc: dict, autopilot: str = "px4", **_options) -> str:
-    wps = plan_waypoints(doc)
+def render_gpx(doc: dict, autopilot: str = "px4", **options) -> str:
+    spec = _spec(doc, options)
+    wps = spec.waypoints
+    speeds = [None] + list(spec.speeds)
     ET.register_namespace("", GPX_NS)
     q = lambda tag: f"{{{GPX_NS}}}{tag}"  # noqa: E731
     gpx = ET.Element(q("gpx"), {"version": "1.1", "creator": _generator(doc)})
@@ -184,27 +219,29 @@ def render_gpx(doc: dict, autopilot: str = "px4", **_options) -> str:
     plan = doc.get("plan") or {}
     pd = plan.get("detection_probability")
     ET.SubElement(meta, q("desc")).text = (
-        f"{len(wps) - 1} looks, algorithm {plan.get('algorithm', '?')}, seed {plan.get('seed', '?')}"
+        f"{len(wps) - 1} waypoints, camera every {spec.camera_interval_s:g} s, algorithm "
+        f"{plan.get('algorithm', '?')}, seed {plan.get('seed', '?')}"
         + (f", cumulative detection probability {pd:.4f}" if isinstance(pd, (int, float)) else "")
-        + "; times are seconds after the start (GPX times are absolute, so none are given)"
+        + "; times are seconds after the start of the first leg (GPX times are absolute, so none are given)"
     )
 
-    def fill(el, w):
+    def fill(el, w, speed):
         ET.SubElement(el, q("name")).text = _point_label(w.index)
-        ET.SubElement(el, q("desc")).text = _point_desc(w)
-        ET.SubElement(el, q("type")).text = "start" if w.index == 0 else "look"
+        ET.SubElement(el, q("desc")).text = _point_desc(w, speed)
+        ET.SubElement(el, q("type")).text = "start" if w.index == 0 else "waypoint"
 
-    for w in wps:
-        fill(ET.SubElement(gpx, q("wpt"), {"lat": _deg(w.lat), "lon": _deg(w.lon)}), w)
+    for w, v in zip(wps, speeds):
+        fill(ET.SubElement(gpx, q("wpt"), {"lat": _deg(w.lat), "lon": _deg(w.lon)}), w, v)
     rte = ET.SubElement(gpx, q("rte"))
-    ET.SubElement(rte, q("name")).text = "planned route"
-    for w in wps:
-        fill(ET.SubElement(rte, q("rtept"), {"lat": _deg(w.lat), "lon": _deg(w.lon)}), w)
+    ET.SubElement(rte, q("name")).text = "mission route"
+    for w, v in zip(wps, speeds):
+        fill(ET.SubElement(rte, q("rtept"), {"lat": _deg(w.lat), "lon": _deg(w.lon)}), w, v)
     trk = ET.SubElement(gpx, q("trk"))
-    ET.SubElement(trk, q("name")).text = "planned track"
+    track = _flown_track(doc)
+    ET.SubElement(trk, q("name")).text = "predicted flown track" if track else "mission route"
     seg = ET.SubElement(trk, q("trkseg"))
-    for w in wps:
-        fill(ET.SubElement(seg, q("trkpt"), {"lat": _deg(w.lat), "lon": _deg(w.lon)}), w)
+    for lon, lat, *_ in (track or [[w.lon, w.lat] for w in wps]):
+        ET.SubElement(seg, q("trkpt"), {"lat": _deg(lat), "lon": _deg(lon)})
     ET.indent(gpx)
     return ET.tostring(gpx, encoding="unicode", xml_declaration=True) + "\n"
 
@@ -215,15 +252,17 @@ def _kml_coords(ring, alt: float | None = None) -> str:
     return " ".join(f"{_deg(lon)},{_deg(lat)},{alt:g}" for lon, lat, *_ in ring)
 
 
-def render_kml(doc: dict, autopilot: str = "px4", **_options) -> str:
-    wps = plan_waypoints(doc)
+def render_kml(doc: dict, autopilot: str = "px4", **options) -> str:
+    spec = _spec(doc, options)
+    wps = spec.waypoints
+    speeds = [None] + list(spec.speeds)
     ET.register_namespace("", KML_NS)
     q = lambda tag: f"{{{KML_NS}}}{tag}"  # noqa: E731
     kml = ET.Element(q("kml"))
     d = ET.SubElement(kml, q("Document"))
     ET.SubElement(d, q("name")).text = "pde-search plan"
-    for sid, color, width, fill in (("path", "ff0000ff", "3", None), ("footprint", "ff00ffff", "1", "4000ffff"),
-                                     ("area", "ffffffff", "2", "00000000")):
+    for sid, color, width, fill in (("path", "ff0000ff", "3", None), ("flown", "ffff8000", "2", None),
+                                     ("footprint", "ff00ffff", "1", "4000ffff"), ("area", "ffffffff", "2", "00000000")):
         st = ET.SubElement(d, q("Style"), {"id": sid})
         ls = ET.SubElement(st, q("LineStyle"))
         ET.SubElement(ls, q("color")).text = color
@@ -233,18 +272,26 @@ def render_kml(doc: dict, autopilot: str = "px4", **_options) -> str:
 
     alt = wps[0].altitude_m
     pm = ET.SubElement(d, q("Placemark"), {"id": "path"})
-    ET.SubElement(pm, q("name")).text = "planned path"
+    ET.SubElement(pm, q("name")).text = "mission route"
     ET.SubElement(pm, q("styleUrl")).text = "#path"
     ls = ET.SubElement(pm, q("LineString"))
     ET.SubElement(ls, q("altitudeMode")).text = "relativeToGround"
     ET.SubElement(ls, q("coordinates")).text = _kml_coords([(w.lon, w.lat) for w in wps], alt)
+    track = _flown_track(doc)
+    if track:
+        pm = ET.SubElement(d, q("Placemark"), {"id": "flown_track"})
+        ET.SubElement(pm, q("name")).text = "predicted flown track"
+        ET.SubElement(pm, q("styleUrl")).text = "#flown"
+        ls = ET.SubElement(pm, q("LineString"))
+        ET.SubElement(ls, q("altitudeMode")).text = "relativeToGround"
+        ET.SubElement(ls, q("coordinates")).text = _kml_coords(track, alt)
 
-    looks = ET.SubElement(d, q("Folder"))
-    ET.SubElement(looks, q("name")).text = "waypoints"
-    for w in wps:
-        pm = ET.SubElement(looks, q("Placemark"), {"id": f"wp{w.index}"})
+    folder = ET.SubElement(d, q("Folder"))
+    ET.SubElement(folder, q("name")).text = "waypoints"
+    for w, v in zip(wps, speeds):
+        pm = ET.SubElement(folder, q("Placemark"), {"id": f"wp{w.index}"})
         ET.SubElement(pm, q("name")).text = _point_label(w.index)
-        ET.SubElement(pm, q("description")).text = _point_desc(w)
+        ET.SubElement(pm, q("description")).text = _point_desc(w, v)
         pt = ET.SubElement(pm, q("Point"))
         ET.SubElement(pt, q("altitudeMode")).text = "relativeToGround"
         ET.SubElement(pt, q("coordinates")).text = _kml_coords([(w.lon, w.lat)], alt)
@@ -285,16 +332,17 @@ _RENDERERS = {"plan": render_qgc_plan, "waypoints": render_waypoints, "gpx": ren
 def render(doc: dict, fmt: str, *, autopilot: str = "px4", **mission_options) -> tuple[str, str]:
     """(content, media_type) of the plan ``doc`` in ``fmt`` (plan | waypoints | gpx | kml).
 
-    mission_options go to :func:`pde_search.flight.mission.build_mission` (rtl, hold_s,
-    takeoff, speed_mps); they only shape the two mission files.
+    mission_options: ``rtl`` and ``takeoff`` (see :func:`pde_search.flight.mission.build_mission`)
+    shape the two mission files; ``fence_margin_m`` the .plan's geofence. Speeds, holds and
+    yaw come from the plan itself: what the plan's flown numbers were predicted for.
     """
     if fmt not in _RENDERERS:
         raise InvalidParameter("format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if autopilot not in FIRMWARE_TYPE:
         raise InvalidParameter("autopilot", f"must be one of px4, ardupilot, got {autopilot!r}")
-    unknown = set(mission_options) - {"rtl", "hold_s", "takeoff", "speed_mps"}
+    unknown = set(mission_options) - set(MISSION_OPTIONS)
     if unknown:
         raise InvalidParameter(sorted(unknown)[0], "unknown mission option")
-    if fmt in ("gpx", "kml"):
-        build_mission(doc, autopilot=autopilot, **mission_options)  # same validation for every format
+    if fmt in ("gpx", "kml"):  # same validation for every format
+        build_mission(doc, autopilot=autopilot, spec=_spec(doc, mission_options))
     return _RENDERERS[fmt](doc, autopilot, **mission_options), MEDIA_TYPES[fmt]

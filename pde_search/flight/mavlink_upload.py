@@ -89,13 +89,17 @@ def _validate(items: list[MissionItem]) -> None:
     for i, it in enumerate(items):
         if it.seq != i:
             raise ValueError(f"item {i} has seq {it.seq}: items must be numbered 0..n-1 in order")
+        if it.mission_type != items[0].mission_type:
+            raise ValueError(f"item {i} is of mission type {it.mission_type}, item 0 of {items[0].mission_type}: "
+                             "one upload carries one mission type")
 
 
 def upload_mission(items: list[MissionItem], connection: str, *, timeout_s: float = 30.0,
                    heartbeat_timeout_s: float = 10.0, source_system: int = GCS_SYSTEM_ID,
                    source_component: int = GCS_COMPONENT_ID, target_system: int | None = None,
                    dialect: str = DIALECT) -> UploadReport:
-    """Upload ``items`` (seq 0..n-1) over ``connection``; returns an :class:`UploadReport`.
+    """Upload ``items`` (seq 0..n-1, all of one mission type: the mission, or the geofence
+    with MAV_MISSION_TYPE_FENCE) over ``connection``; returns an :class:`UploadReport`.
 
     timeout_s: overall deadline for everything; heartbeat_timeout_s: the part of it
     allowed for the first vehicle heartbeat. target_system: only talk to this system
@@ -143,13 +147,14 @@ def upload_mission(items: list[MissionItem], connection: str, *, timeout_s: floa
 
         # 2. the transfer
         n = len(items)
+        mission_type = items[0].mission_type
         sent_once: set[int] = set()
         last_sent: int | None = None  # None: MISSION_COUNT was the last thing we sent
         silent = 0
 
         def send_count():
             nonlocal last_sent
-            mav.mission_count_send(tsys, tcomp, n, mavlink.MAV_MISSION_TYPE_MISSION)
+            mav.mission_count_send(tsys, tcomp, n, mission_type)
             report.count_sent += 1
             last_sent = None
 
@@ -195,7 +200,7 @@ def upload_mission(items: list[MissionItem], connection: str, *, timeout_s: floa
                 continue
             if msg.get_srcSystem() != tsys or msg.target_system not in (source_system, 0):
                 continue
-            if getattr(msg, "mission_type", 0) != mavlink.MAV_MISSION_TYPE_MISSION:
+            if getattr(msg, "mission_type", 0) != mission_type:
                 continue
             last_activity = time.monotonic()
             silent = 0

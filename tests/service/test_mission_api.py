@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the MAVL
 from mavsdk_peer import MavsdkAutopilot, assert_same_items, free_udp_port, mavsdk_ground_station  # noqa: E402
 
 from pde_search.flight.export import FILE_FRAME  # noqa: E402
-from pde_search.flight.mission import build_mission  # noqa: E402
+from pde_search.flight.mission import build_fence, build_mission, mission_spec  # noqa: E402
 
 TOKEN = "s3cret-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -68,10 +68,10 @@ def test_files_open_in_their_parsers_and_upload_reaches_the_vehicle(service, veh
     client = api.client
 
     # --- the four files, each through its real parser
-    r = client.get(f"/plans/{plan_id}/mission.plan", params={"autopilot": "px4", "hold_s": 1.5})
+    r = client.get(f"/plans/{plan_id}/mission.plan", params={"autopilot": "px4", "rtl": "false"})
     assert r.status_code == 200 and r.headers["content-type"].startswith("application/json")
     assert r.headers["content-disposition"] == f'attachment; filename="pde-{plan_id}-mission.plan"'
-    px4 = build_mission(doc, autopilot="px4", hold_s=1.5)
+    px4 = build_mission(doc, autopilot="px4", rtl=False)
     r_wp = client.get(f"/plans/{plan_id}/mission.waypoints", params={"autopilot": "ardupilot"})
     assert r_wp.status_code == 200 and r_wp.headers["content-type"].startswith("text/plain")
     assert r_wp.headers["content-disposition"].endswith('-mission.waypoints"')
@@ -91,27 +91,25 @@ def test_files_open_in_their_parsers_and_upload_reaches_the_vehicle(service, veh
         if it.frame != mav.MAV_FRAME_MISSION:
             assert round(w.x * 1e7) == it.x and round(w.y * 1e7) == it.y
 
-    waypoints = sorted((f for f in doc["features"] if f["properties"]["kind"] == "waypoint"),
-                       key=lambda f: f["properties"]["index"])
+    waypoints = mission_spec(doc).waypoints
     r = client.get(f"/plans/{plan_id}/path.gpx")
     assert r.status_code == 200 and r.headers["content-type"].startswith("application/gpx+xml")
     gpx = gpxpy.parse(r.text)
     assert len(gpx.waypoints) == len(waypoints)
-    for p, f in zip(gpx.tracks[0].segments[0].points, waypoints):
-        assert abs(p.longitude - f["geometry"]["coordinates"][0]) < 1e-7
-        assert abs(p.latitude - f["geometry"]["coordinates"][1]) < 1e-7
+    for p, w in zip(gpx.routes[0].points, waypoints):
+        assert abs(p.longitude - w.lon) < 1e-7 and abs(p.latitude - w.lat) < 1e-7
     r = client.get(f"/plans/{plan_id}/path.kml")
     assert r.status_code == 200 and r.headers["content-type"].startswith("application/vnd.google-earth.kml+xml")
     root = ET.fromstring(r.content)
     ns = "{http://www.opengis.net/kml/2.2}"
     line = root.find(f".//{ns}Placemark[@id='path']/{ns}LineString/{ns}coordinates").text.split()
     assert len(line) == len(waypoints)
-    for c, f in zip(line, waypoints):
+    for c, w in zip(line, waypoints):
         lon, lat, _alt = map(float, c.split(","))
-        assert abs(lon - f["geometry"]["coordinates"][0]) < 1e-7 and abs(lat - f["geometry"]["coordinates"][1]) < 1e-7
+        assert abs(lon - w.lon) < 1e-7 and abs(lat - w.lat) < 1e-7
 
     # --- the upload: every item the vehicle holds is the plan's
-    for autopilot, options in (("px4", {"hold_s": 2.0}), ("ardupilot", {})):
+    for autopilot, options in (("px4", {"rtl": False}), ("ardupilot", {})):
         r = client.post(f"/plans/{plan_id}/upload", json={"vehicle": "sitl", "autopilot": autopilot, **options},
                         headers=AUTH)
         assert r.status_code == 200, r.text
@@ -125,6 +123,10 @@ def test_files_open_in_their_parsers_and_upload_reaches_the_vehicle(service, veh
     uploads = client.get(f"/plans/{plan_id}").json()["uploads"]
     assert [(u["vehicle"], u["autopilot"], u["result"], u["items"]) for u in uploads] == [
         ("sitl", "px4", "accepted", len(px4)), ("sitl", "ardupilot", "accepted", len(ardupilot))]
+    # the .plan carries the search area as its inclusion geofence
+    fence = build_fence(doc)
+    plan_file = client.get(f"/plans/{plan_id}/mission.plan").json()
+    assert plan_file["geoFence"]["polygons"][0]["polygon"] == [[it.x / 1e7, it.y / 1e7] for it in fence]
 
 
 def test_upload_errors(service):
@@ -150,8 +152,8 @@ def test_upload_errors(service):
     assert r.status_code == 422 and r.json()["detail"][0]["loc"][-1] == "autopilot"
     assert client.post("/plans/nosuchplan/upload", json={"vehicle": "sitl"}, headers=AUTH).status_code == 404
     assert client.get("/plans/nosuchplan/mission.plan").status_code == 404
-    r = client.get(f"/plans/{plan_id}/mission.plan", params={"hold_s": -1})
-    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "hold_s"]
+    r = client.get(f"/plans/{plan_id}/mission.plan", params={"fence_margin_m": -1})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "fence_margin_m"]
 
     # no vehicle behind 'ghost': 504 within the deadline; meanwhile the API keeps answering
     # (the transfer runs in a thread) and a second upload to the same vehicle is refused
