@@ -88,6 +88,12 @@ def _cmd_export(args) -> int:
     return 0
 
 
+def _cmd_looks(args) -> int:
+    from .flight.logs.cli import looks_command
+
+    return looks_command(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .optimizers import ALGORITHMS
     from .presets import PRESETS
@@ -130,6 +136,16 @@ def build_parser() -> argparse.ArgumentParser:
                         "ardupilot (home item, CONDITION_YAW per look, DO_MOUNT_CONTROL); default px4")
     e.add_argument("--out", default="-", help="output file (default stdout)")
     e.set_defaults(func=_cmd_export)
+
+    k = sub.add_parser("looks", help="read a flight log (.tlog, .bin, .ulg, .gpx) into the looks it flew")
+    k.add_argument("log", help="flight log file")
+    k.add_argument("--plan", required=True, help="the sortie's plan GeoJSON (its frame, camera, altitude, look times)")
+    k.add_argument("--last-seen", required=True, help="when the person was last seen, ISO 8601 with a UTC offset")
+    k.add_argument("--start", default=None, help="the sortie's mission start, ISO 8601 (default: last seen + the "
+                                                 "plan's t_start_s); planned look k is at start + k dt")
+    k.add_argument("--vehicle", type=int, default=0, help="vehicle index of the looks (default 0)")
+    k.add_argument("--out", default=None, help="write the looks (Looks.to_dict + the report) to this JSON file")
+    k.set_defaults(func=_cmd_looks)
     return ap
 
 
