@@ -3,8 +3,9 @@
 A tlog is a sequence of records: the ground station's receive time (8 bytes, big-endian
 uint64, microseconds since the Unix epoch) followed by one MAVLink v1 (0xFE) or v2 (0xFD)
 packet, as pymavlink's ``mavfile.setup_logfile``, MAVProxy, Mission Planner and
-QGroundControl write them. Each packet is decoded and CRC-checked by pymavlink's
-``ardupilotmega`` dialect (common.xml plus ArduPilot's messages). The framing is read
+QGroundControl write them. Every record is framed and counted; the packets of the
+messages read below are decoded and CRC-checked by pymavlink's ``ardupilotmega`` dialect
+(common.xml plus ArduPilot's messages), the others are skipped undecoded (speed). The framing is read
 here rather than through ``mavutil.mavlogfile`` because that reader switches pymavlink's
 process-wide dialect and ``MAVLINK20`` environment variable on the first v2 packet, and
 it skips damaged bytes silently; a record that does not decode refuses the file.
@@ -49,8 +50,19 @@ def looks_like_tlog(data: bytes) -> bool:
     return bool(plausible_utc(_TS.unpack_from(data, 0)[0] * 1e-6))
 
 
+#: the messages read (decoded and CRC-checked); the others are only framed and counted
+READ = ("GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME", "CAMERA_FEEDBACK", "CAMERA_IMAGE_CAPTURED", "CAMERA_TRIGGER")
+_READ_IDS = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in READ)
+
+
+def _name(msgid: int) -> str:
+    cls = mavlink.mavlink_map.get(msgid)
+    return cls.msgname if cls is not None else f"UNKNOWN_{msgid}"
+
+
 def _records(data: bytes):
-    """(receive time s, offset, message) per record; refuses damaged or cut records."""
+    """(receive time s, message name, message or None) per record: the messages in READ
+    decoded (CRC-checked), the others None; refuses damaged or cut records."""
     mav = mavlink.MAVLink(None)
     n, o = len(data), 0
     while o < n:
@@ -60,32 +72,35 @@ def _records(data: bytes):
         magic = data[o + 8]
         if magic == 0xFE:
             size = 6 + data[o + 9] + 2
+            msgid = data[o + 13] if n - o >= 14 else -1
         elif magic == 0xFD:
-            if n - o < 11:
+            if n - o < 18:
                 raise InvalidParameter("log", f"tlog truncated inside a packet header at byte {o} of {n}")
             size = 10 + data[o + 9] + 2 + (13 if data[o + 10] & 0x01 else 0)
+            msgid = data[o + 15] | data[o + 16] << 8 | data[o + 17] << 16
         else:
             raise InvalidParameter("log", f"tlog corrupt: no MAVLink packet at byte {o + 8} of {n} "
                                           f"(start byte 0x{magic:02x})")
         if o + 8 + size > n:
             raise InvalidParameter("log", f"tlog truncated: the packet at byte {o + 8} needs {size} bytes, "
                                           f"the file ends after {n - o - 8}")
-        try:
-            msg = mav.decode(bytearray(data[o + 8:o + 8 + size]))
-        except Exception as exc:  # pymavlink raises MAVError, struct.error, ...
-            raise InvalidParameter("log", f"tlog corrupt: the packet at byte {o + 8} does not decode ({exc})") from None
-        yield usec * 1e-6, o, msg
+        msg = None
+        if msgid in _READ_IDS:
+            try:
+                msg = mav.decode(bytearray(data[o + 8:o + 8 + size]))
+            except Exception as exc:  # pymavlink raises MAVError, struct.error, ...
+                raise InvalidParameter("log", f"tlog corrupt: the packet at byte {o + 8} does not decode ({exc})") \
+                    from None
+        yield usec * 1e-6, _name(msgid), msg
         o += 8 + size
 
 
 def read_tlog(data: bytes, sha256: str) -> Track:
     counts: Counter = Counter()
-    rows: dict[str, list] = {k: [] for k in ("GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME", "CAMERA_FEEDBACK",
-                                             "CAMERA_IMAGE_CAPTURED", "CAMERA_TRIGGER")}
-    for rx, _o, msg in _records(data):
-        name = msg.get_type()
+    rows: dict[str, list] = {k: [] for k in READ}
+    for rx, name, msg in _records(data):
         counts[name] += 1
-        if name in rows:
+        if msg is not None:
             rows[name].append((msg.get_srcSystem(), rx, msg))
     if not counts:
         raise InvalidParameter("log", "tlog has no MAVLink packets")
