@@ -103,6 +103,11 @@ def write_tlog(path, flight: Flight, *, camera: str | None = "feedback", system_
             rec.append((t, m, mav))
         elif camera == "trigger":
             rec.append((t, cam_mav.camera_trigger_encode(int(round((T0 + t) * 1e6)), k), cam_mav))
+        elif camera == "captured":  # a MAVLink camera (component 100): attitude as a quaternion, tilted 60 deg down
+            q = yaw_pitch_quaternion(float(cyaw[k]), -60.0)
+            rec.append((t, cam_mav.camera_image_captured_encode(
+                boot_ms(t), int(round((T0 + t) * 1e6)), 1, int(clat_e7[k]), int(clon_e7[k]),
+                int(round((alt_m(t) + HOME_AMSL_M) * 1000)), int(round(alt_m(t) * 1000)), q, k, 1, b""), cam_mav))
     rec.sort(key=lambda r: r[0])
     out = mavutil.mavlogfile(str(path), write=True)
     for t, m, enc in rec:
@@ -111,7 +116,9 @@ def write_tlog(path, flight: Flight, *, camera: str | None = "feedback", system_
     out.close()
     return {"pos_t_utc": T0 + flight.pos_t, "lat": lat_e7 * 1e-7, "lon": lon_e7 * 1e-7, "alt": rel_mm * 1e-3,
             "cam_t_utc": T0 + flight.cam_t, "cam_lat": clat_e7 * 1e-7, "cam_lon": clon_e7 * 1e-7,
-            "cam_alt": np.float32(alt_m(flight.cam_t)).astype(float), "cam_yaw": np.float32(cyaw).astype(float)}
+            "cam_alt": (np.float32(alt_m(flight.cam_t)).astype(float) if camera == "feedback"
+                        else np.round(alt_m(flight.cam_t) * 1000) / 1000),
+            "cam_yaw": np.float32(cyaw).astype(float)}
 
 
 # ------------------------------------------------------------------------ DataFlash

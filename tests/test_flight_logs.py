@@ -80,6 +80,18 @@ def test_looks_from_camera_events_are_what_was_written(ext, tmp_path, flight):
     json.dumps(d)
 
 
+def test_tlog_camera_image_captured_carries_the_camera_attitude(tmp_path, flight):
+    path, w = write(tmp_path, "tlog", flight, camera="captured")
+    looks, report = flown_looks(read_log(path), frame=FRAME, camera=CAMERA, last_seen_utc=LAST_SEEN)
+    assert report.source == "camera events (CAMERA_IMAGE_CAPTURED)" and len(looks) == len(flight.cam_t)
+    x, y = expected_xy(w["cam_lat"], w["cam_lon"])
+    np.testing.assert_allclose(looks.x_m, x, atol=1e-6)
+    np.testing.assert_allclose(looks.t_s, w["cam_t_utc"] - LAST_SEEN, atol=1e-6)
+    np.testing.assert_allclose(looks.altitude_m, w["cam_alt"], atol=1e-9)
+    # yaw out of the quaternion of a camera tilted 60 degrees down (float32: ~1e-5 degree)
+    assert np.max(angle_diff(looks.psi_rad, psi_of(w["cam_yaw"]))) < 1e-5
+
+
 @pytest.mark.parametrize("ext,camera,source", [("tlog", "trigger", "CAMERA_TRIGGER"),
                                                ("ulg", "camera_trigger", "camera_trigger"),
                                                ("bin", "TRIG", "TRIG")])
