@@ -221,6 +221,8 @@ def test_a_tlog_recorded_by_a_pymavlink_connection(tmp_path):
     from pymavlink import mavutil
 
     path = tmp_path / "gcs.tlog"
+    before = mavutil.current_dialect  # other tests may have chosen "common", which has no CAMERA_FEEDBACK
+    mavutil.set_dialect("ardupilotmega")
     gcs = mavutil.mavlink_connection("tcpin:127.0.0.1:0")
     port = gcs.listen.getsockname()[1]
     gcs.setup_logfile(str(path))
@@ -247,6 +249,7 @@ def test_a_tlog_recorded_by_a_pymavlink_connection(tmp_path):
         gcs.logfile.close()
         vehicle.close()
         gcs.close()
+        mavutil.set_dialect(before)
     track = read_log(path)
     assert track.format == "tlog" and len(track) == 12 and len(track.camera) == 4
     assert track.message_counts["SYSTEM_TIME"] == 12
