@@ -144,6 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--start", default=None, help="the sortie's mission start, ISO 8601 (default: last seen + the "
                                                  "plan's t_start_s); planned look k is at start + k dt")
     k.add_argument("--vehicle", type=int, default=0, help="vehicle index of the looks (default 0)")
+    k.add_argument("--allow-truncated", action="store_true",
+                   help="read a log cut inside a record (power loss) up to its last whole record")
     k.add_argument("--out", default=None, help="write the looks (Looks.to_dict + the report) to this JSON file")
     k.set_defaults(func=_cmd_looks)
     return ap

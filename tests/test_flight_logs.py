@@ -352,6 +352,22 @@ def test_bad_file_reasons_say_what_is_wrong(bad_cases):
     assert "no times" in reasons["gpx-no-times"] and "named .bin" in reasons["random"]
 
 
+@pytest.mark.parametrize("ext", list(WRITERS))
+def test_allow_truncated_reads_the_whole_records_before_the_cut(ext, tmp_path, flight):
+    path, w = write(tmp_path, ext, flight)
+    data = path.read_bytes()
+    cut = data[: int(len(data) * 0.6) + 1]
+    with pytest.raises(InvalidParameter):
+        read_log(cut, f"f.{ext}")
+    track = read_log(cut, f"f.{ext}", allow_truncated=True)
+    assert any(n.startswith("truncated: read the first") for n in track.notes)
+    assert track.sha256 == hashlib.sha256(cut).hexdigest()
+    # what was read is the flight's first ~60 %, sample for sample
+    assert 0.4 * len(flight.pos_t) < len(track) < 0.8 * len(flight.pos_t)
+    np.testing.assert_allclose(track.t_utc, w["pos_t_utc"][: len(track)], atol=1e-6)
+    np.testing.assert_allclose(track.lat_deg, w["lat"][: len(track)], atol=1e-12)
+
+
 def test_logs_without_position_or_time_are_refused(tmp_path, flight):
     cases = [(write_tlog, dict(position=False), "no position"), (write_dataflash, dict(gps_fix=False), "no UTC"),
              (write_ulog, dict(gps_time=False), "no UTC")]

@@ -42,7 +42,7 @@ def looks_command(args) -> int:
     last_seen = utc_seconds(args.last_seen, "last_seen")
     start = utc_seconds(args.start, "start") if args.start else last_seen + problem.t_start_s
     planned = start + problem.dt_s * np.arange(1, problem.looks + 1)
-    track = read_log(args.log)
+    track = read_log(args.log, allow_truncated=args.allow_truncated)
     looks, report = flown_looks(track, frame=frame, camera=problem.camera, last_seen_utc=last_seen,
                                 planned_look_times_utc=planned, altitude_m=problem.altitude_m,
                                 vehicle=args.vehicle)

@@ -28,6 +28,7 @@ from collections import Counter
 import numpy as np
 
 from ...errors import InvalidParameter
+from .errors import TruncatedLog
 from .clock import boot_offset, gps_to_utc
 from .track import CameraEvents, Track
 
@@ -54,14 +55,14 @@ def walk(data: bytes) -> Counter:
                 break  # erased flash after the last record
             raise InvalidParameter("log", f"DataFlash log corrupt: no record header at byte {o} of {n}")
         if n - o < 3:
-            raise InvalidParameter("log", f"DataFlash log truncated: a record header is cut at byte {o} of {n}")
+            raise TruncatedLog(f"DataFlash log truncated: a record header is cut at byte {o} of {n}", o)
         mtype = data[o + 2]
         size = lengths.get(mtype)
         if size is None:
             raise InvalidParameter("log", f"DataFlash log corrupt: record type {mtype} at byte {o} has no FMT")
         if o + size > n:
-            raise InvalidParameter("log", f"DataFlash log truncated: the {names[mtype]} record at byte {o} needs "
-                                          f"{size} bytes, the file ends after {n - o}")
+            raise TruncatedLog(f"DataFlash log truncated: the {names[mtype]} record at byte {o} needs "
+                               f"{size} bytes, the file ends after {n - o}", o)
         if mtype == FMT_TYPE:
             ftype, flen = data[o + 3], data[o + 4]
             name = data[o + 5:o + 9].split(b"\0", 1)[0].decode("ascii", "replace")

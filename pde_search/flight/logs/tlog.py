@@ -32,6 +32,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ...errors import InvalidParameter
+from .errors import TruncatedLog
 from .clock import boot_offset, plausible_utc
 from .track import CameraEvents, Track, quaternion_yaw_deg
 
@@ -67,7 +68,7 @@ def _records(data: bytes):
     n, o = len(data), 0
     while o < n:
         if n - o < 10:
-            raise InvalidParameter("log", f"tlog truncated: {n - o} stray bytes at the end (byte {o} of {n})")
+            raise TruncatedLog(f"tlog truncated: {n - o} stray bytes at the end (byte {o} of {n})", o)
         (usec,) = _TS.unpack_from(data, o)
         magic = data[o + 8]
         if magic == 0xFE:
@@ -75,15 +76,15 @@ def _records(data: bytes):
             msgid = data[o + 13] if n - o >= 14 else -1
         elif magic == 0xFD:
             if n - o < 18:
-                raise InvalidParameter("log", f"tlog truncated inside a packet header at byte {o} of {n}")
+                raise TruncatedLog(f"tlog truncated inside a packet header at byte {o} of {n}", o)
             size = 10 + data[o + 9] + 2 + (13 if data[o + 10] & 0x01 else 0)
             msgid = data[o + 15] | data[o + 16] << 8 | data[o + 17] << 16
         else:
             raise InvalidParameter("log", f"tlog corrupt: no MAVLink packet at byte {o + 8} of {n} "
                                           f"(start byte 0x{magic:02x})")
         if o + 8 + size > n:
-            raise InvalidParameter("log", f"tlog truncated: the packet at byte {o + 8} needs {size} bytes, "
-                                          f"the file ends after {n - o - 8}")
+            raise TruncatedLog(f"tlog truncated: the packet at byte {o + 8} needs {size} bytes, "
+                               f"the file ends after {n - o - 8}", o)
         msg = None
         if msgid in _READ_IDS:
             try:

@@ -28,6 +28,7 @@ import struct
 import numpy as np
 
 from ...errors import InvalidParameter
+from .errors import TruncatedLog
 from .clock import boot_offset
 from .track import CameraEvents, Track, quaternion_yaw_deg
 
@@ -52,13 +53,13 @@ def walk(data: bytes) -> None:
     o = HEADER_BYTES
     while o < n:
         if n - o < 3:
-            raise InvalidParameter("log", f"ULog truncated: a message header is cut at byte {o} of {n}")
+            raise TruncatedLog(f"ULog truncated: a message header is cut at byte {o} of {n}", o)
         size, mtype = struct.unpack_from("<HB", data, o)
         if mtype not in KNOWN_TYPES:
             raise InvalidParameter("log", f"ULog corrupt: unknown message type 0x{mtype:02x} at byte {o} of {n}")
         if o + 3 + size > n:
-            raise InvalidParameter("log", f"ULog truncated: the {chr(mtype)!r} message at byte {o} needs {3 + size} "
-                                          f"bytes, the file ends after {n - o}")
+            raise TruncatedLog(f"ULog truncated: the {chr(mtype)!r} message at byte {o} needs {3 + size} "
+                               f"bytes, the file ends after {n - o}", o)
         o += 3 + size
 
 
