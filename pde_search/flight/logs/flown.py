@@ -151,8 +151,10 @@ def flown_looks(track: Track, *, frame: LocalFrame, camera: Camera, last_seen_ut
             raise InvalidParameter("log", "has no altitude above launch: give the flight altitude (altitude_m)")
         alt = np.where(np.isfinite(alt), alt, float(altitude_m))
         altitude = f"{altitude_m:g} m (given: the log has no altitude)"
+    elif len(cam) and np.all(np.isfinite(cam.alt_m[ok])):
+        altitude = f"from the log ({cam.source})"
     else:
-        altitude = f"from the log ({track.alt_source or cam.source})"
+        altitude = f"from the log ({track.alt_source})"
     if np.any(ok & ~np.isfinite(yaw)):
         raise InvalidParameter("log", "has no heading: no attitude and the track never moves")
 
