@@ -2,9 +2,13 @@
 
 A FeatureCollection with a top-level foreign member ``plan`` and features whose
 ``properties.kind`` is one of ``search_area``, ``last_known_position``,
-``target_track``, ``path``, ``waypoint`` (index 0 = start, 1..N = looks) and
-``footprint`` (one per look). Coordinates are [lon, lat] in WGS84 degrees; polygon
-rings are closed with counter-clockwise exteriors. Headings are compass degrees.
+``target_track``, ``path``, ``waypoint`` (index 0 = start, 1..N = looks),
+``footprint`` (one per look) and ``belief_region`` (the 50 % and 90 % highest-density
+regions of the belief at mission start, property ``probability``). ``plan.belief`` holds
+the belief at mission start on a coarse grid over the search area (for heat maps, see
+:func:`pde_search.model.regions.coarse_grid`). Coordinates are [lon, lat] in WGS84
+degrees; polygon rings are closed with counter-clockwise exteriors. Headings are compass
+degrees.
 """
 from __future__ import annotations
 
@@ -13,10 +17,14 @@ from importlib import metadata
 import numpy as np
 
 from .model.camera import footprint_polygon
+from .model.regions import coarse_grid, region_polygon
 from .geo import compass_deg
 from .planner import Plan
 
-FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "path", "waypoint", "footprint")
+FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "path", "waypoint", "footprint",
+                 "belief_region")
+#: probabilities of the belief regions written into every plan
+REGION_PROBABILITIES = (0.5, 0.9)
 
 
 def _version() -> str:
@@ -84,6 +92,12 @@ def plan_geojson(plan: Plan) -> dict:
         ring = _lonlat(frame, list(poly[:, 0]) + [poly[0, 0]], list(poly[:, 1]) + [poly[0, 1]])
         features.append(_feature({"type": "Polygon", "coordinates": [ring]}, kind="footprint", look=i,
                                  t_s=float(i * dt)))
+    for p in REGION_PROBABILITIES:
+        radius, ring = region_polygon(problem, p)
+        xs, ys = zip(*ring)
+        features.append(_feature({"type": "Polygon", "coordinates": [_lonlat(frame, xs, ys)]}, kind="belief_region",
+                                 probability=p, radius_m=float(radius),
+                                 t_since_last_seen_s=float(problem.t_start_s)))
 
     return {
         "type": "FeatureCollection",
@@ -98,6 +112,7 @@ def plan_geojson(plan: Plan) -> dict:
             "convergence": [float(v) for v in res.history],
             "frame": frame.to_dict(),
             "problem": problem.to_dict(),
+            "belief": coarse_grid(problem),
             "generator": f"pde-search {_version()}",
         },
         "features": features,

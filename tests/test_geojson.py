@@ -36,6 +36,7 @@ def test_feature_collection_is_valid_rfc7946(experiment_doc):
     assert kinds.count("waypoint") == n + 1 and kinds.count("footprint") == n
     for k in ("search_area", "last_known_position", "target_track", "path"):
         assert kinds.count(k) == 1
+    assert kinds.count("belief_region") == 2
 
 
 def test_plan_member(experiment_doc):
@@ -80,10 +81,12 @@ def test_compass_convention():
 def test_polygons_closed_and_counter_clockwise(experiment_doc):
     _, doc = experiment_doc
     polys = [f for f in doc["features"] if f["geometry"]["type"] == "Polygon"]
-    assert len(polys) == doc["plan"]["problem"]["looks"] + 1
+    assert len(polys) == doc["plan"]["problem"]["looks"] + 1 + 2
     for f in polys:
         ring = f["geometry"]["coordinates"][0]
-        assert ring[0] == ring[-1] and len(ring) == 5
+        assert ring[0] == ring[-1]
+        if f["properties"]["kind"] != "belief_region":
+            assert len(ring) == 5
         g = shape(f["geometry"])
         assert g.is_valid and g.exterior.is_ccw
 
