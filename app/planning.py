@@ -11,13 +11,14 @@ import math
 import re
 import secrets
 from dataclasses import dataclass
+from datetime import datetime, timezone
 
 from pde_search import optimizers
 from pde_search.model.camera import Camera
 from pde_search.errors import InvalidParameter
 from pde_search.geo import LocalFrame
 from pde_search.presets import get_preset
-from pde_search.model.problem import Problem
+from pde_search.model.problem import MAX_START_S, Problem, outside_by
 
 from .errors import RequestInvalid, error
 from .schemas import CustomPlanRequest, PresetPlanRequest
@@ -38,6 +39,7 @@ CUSTOM_FIELDS = {
     "dt_s": ("dt_s",),
     "cell_m": ("grid", "cell_m"),
     "max_turn_deg": ("uav", "max_turn_deg"),
+    "t_start_s": ("last_seen",),
     "camera.target_area_m2": ("target", "area_m2"),
     "center.lat": ("search_area", "center", "lat"),
     "center.lon": ("search_area", "center", "lon"),
@@ -46,7 +48,8 @@ CUSTOM_FIELDS = {
     "bbox.lon": ("search_area", "bbox"),
 }
 #: core field -> request path (preset requests)
-PRESET_FIELDS = {"sigma_fraction": ("sigma_fraction",), "cell_m": ("grid", "cell_m"), "scenario": ("scenario",)}
+PRESET_FIELDS = {"sigma_fraction": ("sigma_fraction",), "cell_m": ("grid", "cell_m"), "scenario": ("scenario",),
+                 "t_start_s": ("last_seen",)}
 
 _INDEX = re.compile(r"\[\d+\]$")
 _EDGE_TOLERANCE_M = 1e-6  # positions this close outside the area (projection round-off) count as on its edge
@@ -128,6 +131,59 @@ def _seed(seed: int | None) -> int:
     return secrets.randbelow(2**31) if seed is None else seed  # below 2**31 like the core: exact in JavaScript
 
 
+_ISO_EXAMPLE = "e.g. 2026-12-14T09:20:00+07:00 or 2026-12-14T02:20:00Z"
+
+
+def _parse_time(value: str, field: str) -> datetime:
+    try:
+        t = datetime.fromisoformat(value)
+    except ValueError:
+        raise RequestInvalid([error(("body", field), f"must be an ISO 8601 time with a zone ({_ISO_EXAMPLE}), "
+                                                     f"got {value!r}", "time_format", value)]) from None
+    if t.tzinfo is None:
+        raise RequestInvalid([error(("body", field), f"{value!r} has no time zone: add one ({_ISO_EXAMPLE})",
+                                    "time_zone", value)])
+    return t
+
+
+def resolve_last_seen(last_seen: float | str | None, takeoff: str | None,
+                      now: datetime | None = None) -> tuple[float, str | None]:
+    """(t_start_s, takeoff): mission start in seconds after the person was last seen, and the take-off time
+    to record (the given one, or ``now`` when last_seen is a time; None when last_seen is not a time)."""
+    if last_seen is None or not isinstance(last_seen, str):
+        if takeoff is not None:
+            raise RequestInvalid([error(("body", "takeoff"), "only used with a last_seen time (ISO 8601); with "
+                                        "last_seen in seconds before take-off, or without it, leave it out",
+                                        "unused", takeoff)])
+        t = 0.0 if last_seen is None else float(last_seen)
+        if not 0.0 <= t <= MAX_START_S:
+            raise RequestInvalid([error(("body", "last_seen"), f"seconds before take-off must be in [0, "
+                                        f"{MAX_START_S:g}] (7 days), got {last_seen}", "out_of_range", last_seen)])
+        return t, None
+    seen = _parse_time(last_seen, "last_seen")
+    start = _parse_time(takeoff, "takeoff") if takeoff is not None else (now or datetime.now(timezone.utc))
+    t = (start - seen).total_seconds()
+    if t < 0:
+        raise RequestInvalid([error(("body", "last_seen"), f"{last_seen} is {-t:.0f} s after the take-off time "
+                                    f"{start.isoformat()}", "after_takeoff", last_seen)])
+    if t > MAX_START_S:
+        raise RequestInvalid([error(("body", "last_seen"), f"{last_seen} is {t / 86400:.1f} days before the take-off "
+                                    f"time {start.isoformat()}; at most 7 days", "out_of_range", last_seen)])
+    return t, start.isoformat()
+
+
+def _position_errors(frame: LocalFrame, w: float, h: float, points: dict) -> list[dict]:
+    """Positions outside the area, in the user's terms: lat/lon and metres (and direction) from the area."""
+    errs = []
+    for loc, p in points.items():
+        x, y = _local(frame, p, w, h)
+        where = outside_by(x, y, w, h)
+        if where:
+            errs.append(error(("body",) + loc, f"({p.lat}, {p.lon}) lies {where} of the search area",
+                              "outside_area"))
+    return errs
+
+
 def _area_errors(area) -> list[dict]:
     errs = []
     loc = ("body", "search_area")
@@ -180,6 +236,13 @@ def build_custom(req: CustomPlanRequest, settings: Settings) -> JobSpec:
         else:
             w, h = area.width_m, area.height_m
             frame = LocalFrame.centred(area.center.lat, area.center.lon, w, h)
+        errs = _position_errors(frame, w, h, {("last_known",): req.last_known, ("uav", "start"): req.uav.start})
+        try:
+            t_start, takeoff = resolve_last_seen(req.last_seen, req.takeoff)
+        except RequestInvalid as exc:
+            errs += exc.errors
+        if errs:
+            raise RequestInvalid(errs)
         sigma = req.target.sigma_m if req.target.sigma_m is not None else 0.25 * min(w, h)
         course = math.radians(req.target.course_deg)
         speed = req.target.speed_mps
@@ -199,6 +262,7 @@ def build_custom(req: CustomPlanRequest, settings: Settings) -> JobSpec:
             max_turn_deg=req.uav.max_turn_deg,
             camera=Camera(hfov_deg=cam.hfov_deg, vfov_deg=cam.vfov_deg, tilt_deg=cam.tilt_deg, ttp=cam.ttp,
                           v50=cam.v50, target_area_m2=req.target.area_m2),
+            t_start_s=t_start,
         )
     except InvalidParameter as exc:
         raise core_error(exc, CUSTOM_FIELDS, bbox) from None
@@ -208,6 +272,7 @@ def build_custom(req: CustomPlanRequest, settings: Settings) -> JobSpec:
     seed = _seed(opt.seed)
     normalised = req.model_dump(mode="json")
     normalised["target"]["sigma_m"] = sigma
+    normalised["takeoff"] = takeoff
     normalised["optimizer"]["seed"] = seed
     return JobSpec(req.name, normalised, problem, frame, opt.algorithm, opt.population,
                    iterations, seed)
@@ -217,7 +282,8 @@ def build_preset(req: PresetPlanRequest, settings: Settings) -> JobSpec:
     check_algorithm(req.optimizer.algorithm)
     try:
         preset = get_preset(req.scenario)
-        problem = preset.problem(sigma_fraction=req.sigma_fraction, cell_m=req.grid.cell_m)
+        t_start, takeoff = resolve_last_seen(req.last_seen, req.takeoff)
+        problem = preset.problem(sigma_fraction=req.sigma_fraction, cell_m=req.grid.cell_m).with_(t_start_s=t_start)
     except InvalidParameter as exc:
         raise core_error(exc, PRESET_FIELDS) from None
     opt = req.optimizer
@@ -228,6 +294,7 @@ def build_preset(req: PresetPlanRequest, settings: Settings) -> JobSpec:
     normalised["sigma_fraction"] = (req.sigma_fraction if req.sigma_fraction is not None
                                     else preset.default_sigma_fraction)
     normalised["optimizer"]["seed"] = seed
+    normalised["takeoff"] = takeoff
     return JobSpec(req.name, normalised, problem, preset.frame, opt.algorithm, opt.population, iterations, seed)
 
 

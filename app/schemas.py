@@ -76,10 +76,18 @@ class Grid(RequestModel):
     cell_m: float = Field(1.0, gt=0, le=1000, description="belief grid cell side (m)")
 
 
+LAST_SEEN_DOC = ("when the person was last seen: seconds before take-off (a number >= 0), or an ISO 8601 time "
+                 "with a zone (e.g. 2026-12-14T09:20:00+07:00); default: at take-off. The belief at mission start "
+                 "is the last known position's, moved by the target's drift for that long")
+TAKEOFF_DOC = "take-off time, ISO 8601 with a zone, when last_seen is a time; default: now (recorded)"
+
+
 class CustomPlanRequest(RequestModel):
     """A search described by coordinates."""
 
     name: str | None = Field(None, max_length=200)
+    last_seen: float | str | None = Field(None, description=LAST_SEEN_DOC)
+    takeoff: str | None = Field(None, max_length=64, description=TAKEOFF_DOC)
     last_known: LatLon = Field(description="last known position of the missing person")
     search_area: SearchArea
     target: Target = Field(default_factory=Target)
@@ -103,6 +111,8 @@ class PresetPlanRequest(RequestModel):
         min_length=1, max_length=32, description="preset name, see GET /scenarios")
     sigma_fraction: float | None = Field(None, gt=0, le=10, description="belief sigma as a fraction of the "
                                          "map side (preset default if omitted)")
+    last_seen: float | str | None = Field(None, description=LAST_SEEN_DOC)
+    takeoff: str | None = Field(None, max_length=64, description=TAKEOFF_DOC)
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
     grid: Grid = Field(default_factory=Grid)
 

@@ -27,6 +27,25 @@ def _finite(name: str, value: float) -> float:
     return v
 
 
+def _metres(d: float) -> str:
+    return f"{d:.0f} m" if d >= 10 else f"{d:.1f} m" if d >= 0.1 else f"{d:.2g} m"
+
+
+def outside_by(x: float, y: float, width_m: float, height_m: float) -> str | None:
+    """How far (x, y) lies outside [0, W] x [0, H], in words ("833 m north", "12 m south and 4.0 m west"),
+    or None when it is inside (edges included)."""
+    parts = []
+    if y > height_m:
+        parts.append(f"{_metres(y - height_m)} north")
+    elif y < 0:
+        parts.append(f"{_metres(-y)} south")
+    if x > width_m:
+        parts.append(f"{_metres(x - width_m)} east")
+    elif x < 0:
+        parts.append(f"{_metres(-x)} west")
+    return " and ".join(parts) or None
+
+
 @dataclass(frozen=True)
 class Problem:
     """Everything the planner needs, in local units.
@@ -80,10 +99,10 @@ class Problem:
                 _finite(f"{name}[{i}]", v)
         for name in ("start_xy", "mu0_xy"):
             x, y = getattr(self, name)
-            if not (0 <= x <= self.width_m and 0 <= y <= self.height_m):
-                raise InvalidParameter(
-                    name, f"({x}, {y}) lies outside the search area [0, {self.width_m}] x [0, {self.height_m}]"
-                )
+            where = outside_by(x, y, self.width_m, self.height_m)
+            if where:
+                raise InvalidParameter(name, f"({x:.2f}, {y:.2f}) m lies {where} of the search area "
+                                             f"[0, {self.width_m:g}] x [0, {self.height_m:g}] m")
         t0 = _finite("t_start_s", self.t_start_s)
         if not 0 <= t0 <= MAX_START_S:
             raise InvalidParameter("t_start_s", f"must be in [0, {MAX_START_S:g}] s after the person was last seen, "

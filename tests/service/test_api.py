@@ -34,7 +34,7 @@ def test_post_returns_202_with_location_and_links(client):
     # normalised: the preset's sigma fraction and every default written out
     assert plan["request"] == {"name": None, "scenario": "experiment", "sigma_fraction": 0.25,
                                "optimizer": {"algorithm": "pde", "population": 40, "iterations": 10, "seed": 1},
-                               "grid": {"cell_m": 1.0}}
+                               "grid": {"cell_m": 1.0}, "last_seen": None, "takeoff": None}
     assert plan["problem"]["mu0_xy"] == [50.0, 70.0] and plan["problem"]["sigma_m"] == 20.0
 
 
