@@ -3,8 +3,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
+import re
+import signal
 import sys
+import tempfile
+import threading
 import time
+from pathlib import Path
 
 from .errors import InvalidParameter
 
@@ -34,27 +41,210 @@ class ProgressBar:
         self.stream.flush()
 
 
-def _cmd_plan(args) -> int:
-    from .geojson import plan_geojson
-    from .planner import make_plan
-    from .presets import get_preset
+class Interrupted(Exception):
+    """Ctrl-C during planning: the optimiser stopped at the end of an iteration."""
 
-    preset = get_preset(args.scenario)
-    problem = preset.problem(sigma_fraction=args.sigma_fraction, cell_m=args.cell_m)
-    bar = None if args.quiet else ProgressBar()
-    plan = make_plan(problem, preset.frame, algorithm=args.algorithm, population=args.population,
-                     iterations=args.iterations, seed=args.seed, callback=bar, threads=args.threads)
-    doc = plan_geojson(plan)
-    text = json.dumps(doc, indent=None if args.compact else 1)
-    if args.out == "-":
-        sys.stdout.write(text + "\n")
+
+def _check_out(path: str) -> None:
+    """Fail before any work when ``--out`` cannot be written (missing or read-only folder, a folder)."""
+    if path == "-":
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise InvalidParameter("--out", f"{path} is a folder; give a file name, e.g. {p / 'plan.geojson'}")
+    folder = p.parent
+    if not folder.exists():
+        raise InvalidParameter("--out", f"folder {folder} does not exist (create it first: mkdir -p {folder})")
+    if not folder.is_dir():
+        raise InvalidParameter("--out", f"{folder} is not a folder")
+    try:  # the real test: create (and remove) a file next to the output
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".pde-search-", suffix=".tmp"):
+            pass
+        if p.exists() and not os.access(p, os.W_OK):
+            raise PermissionError(path)
+    except OSError as exc:
+        raise InvalidParameter("--out", f"cannot write to {path}: {exc.strerror or 'permission denied'}") from None
+
+
+def _write_out(path: str, text: str) -> None:
+    """Write the whole file or nothing (a temporary file renamed over the target)."""
+    if path == "-":
+        sys.stdout.write(text)
+        return
+    p = Path(path)
+    with tempfile.NamedTemporaryFile("w", dir=p.parent, prefix=f".{p.name}.", suffix=".tmp", delete=False) as f:
+        f.write(text)
+    os.replace(f.name, p)
+
+
+#: command-line flags for the common case -> the request field each fills
+COORDINATE_FLAGS = {
+    "lat": "last_known.lat", "lon": "last_known.lon", "start_lat": "uav.start.lat", "start_lon": "uav.start.lon",
+    "area_m": "search_area.width_m", "target_speed": "target.speed_mps", "target_course": "target.course_deg",
+    "sigma_m": "target.sigma_m", "last_seen": "last_seen", "altitude": "uav.altitude_m",
+    "uav_speed": "uav.max_speed_mps", "looks": "looks",
+}
+_DURATION = re.compile(r"^\s*(?:(\d+(?:\.\d*)?)\s*h)?\s*(?:(\d+(?:\.\d*)?)\s*(?:m|min))?\s*"
+                       r"(?:(\d+(?:\.\d*)?)\s*s?)?\s*$")
+
+
+def parse_last_seen(text: str) -> float | str:
+    """``--last-seen``: seconds (``2400``), a duration (``40min``, ``1h30m``, ``90s``) or an ISO 8601 time."""
+    m = _DURATION.match(text)
+    if m and any(m.groups()):
+        h, mins, secs = (float(g) if g else 0.0 for g in m.groups())
+        return h * 3600 + mins * 60 + secs
+    return text  # an ISO time: checked with the request
+
+
+def _request_from_flags(args) -> dict:
+    missing = [f"--{k.replace('_', '-')}" for k in ("lat", "lon", "start_lat", "start_lon") if getattr(args, k) is None]
+    if missing:
+        raise InvalidParameter(missing[0], "required with --lat/--lon (the last known position): give "
+                                           + ", ".join(missing))
+    height = args.area_height_m if args.area_height_m is not None else args.area_m
+    req: dict = {
+        "last_known": {"lat": args.lat, "lon": args.lon},
+        "search_area": {"center": {"lat": args.lat, "lon": args.lon}, "width_m": args.area_m, "height_m": height},
+        "target": {"speed_mps": args.target_speed, "course_deg": args.target_course},
+        "uav": {"start": {"lat": args.start_lat, "lon": args.start_lon}},
+    }
+    if args.name is not None:
+        req["name"] = args.name
+    if args.sigma_m is not None:
+        req["target"]["sigma_m"] = args.sigma_m
+    if args.altitude is not None:
+        req["uav"]["altitude_m"] = args.altitude
+    if args.uav_speed is not None:
+        req["uav"]["max_speed_mps"] = args.uav_speed
+    if args.looks is not None:
+        req["looks"] = args.looks
+    if args.last_seen is not None:
+        req["last_seen"] = parse_last_seen(args.last_seen)
+    return req
+
+
+def _apply_overrides(req: dict, args) -> dict:
+    """--algorithm/--population/--iterations/--seed/--cell-m, when given, override the request's."""
+    opt = dict(req.get("optimizer") or {})
+    for flag, key in (("algorithm", "algorithm"), ("population", "population"), ("iterations", "iterations"),
+                      ("seed", "seed")):
+        if getattr(args, flag) is not None:
+            opt[key] = getattr(args, flag)
+    req = dict(req)
+    if opt:
+        req["optimizer"] = opt
+    if args.cell_m is not None:
+        req["grid"] = {**(req.get("grid") or {}), "cell_m": args.cell_m}
+    if args.sigma_fraction is not None:
+        req["sigma_fraction"] = args.sigma_fraction
+    return req
+
+
+def _field(loc) -> str:
+    loc = [str(p) for p in loc]
+    if loc and loc[0] == "body":
+        loc = loc[1:]
+    return ".".join(loc) or "request"
+
+
+class RequestErrors(Exception):
+    """The request's errors, one (field, message) pair each, as the API's 422 names them."""
+
+    def __init__(self, errors: list[tuple[str, str]]):
+        super().__init__("; ".join(f"{f}: {m}" for f, m in errors))
+        self.errors = errors
+
+
+def job_from_request(req) -> object:
+    """The service's own validation of a ``POST /plans`` body -> app.planning.JobSpec (no compute budget:
+    that is the server's policy, PDE_COMPUTE_BUDGET). Raises :class:`RequestErrors` naming the fields."""
+    from pydantic import TypeAdapter, ValidationError  # the service's schema, imported only when needed
+
+    from app.errors import RequestInvalid, _strip_tag
+    from app.planning import build_job
+    from app.schemas import PlanRequest
+    from app.settings import Settings
+
+    try:
+        body = TypeAdapter(PlanRequest).validate_python(req)
+    except ValidationError as exc:
+        raise RequestErrors([(_field(_strip_tag(("body",) + tuple(e["loc"]))), e["msg"]) for e in exc.errors()]) \
+            from None
+    try:
+        return build_job(body, Settings.model_construct(compute_budget=math.inf, iteration_budget=math.inf))
+    except RequestInvalid as exc:
+        raise RequestErrors([(_field(e["loc"]), e["msg"]) for e in exc.errors]) from None
+
+
+def _plan_until_done_or_interrupted(problem, frame, args, **kw):
+    """make_plan with Ctrl-C as a cancel: the optimiser stops at the end of the iteration in progress
+    (a KeyboardInterrupt raised inside numba's compiled code would surface as a SystemError)."""
+    from .optimizers import Cancelled
+    from .planner import make_plan
+
+    stop = threading.Event()
+
+    def on_sigint(_signum, _frame):
+        if stop.is_set():
+            raise KeyboardInterrupt  # a second Ctrl-C: quit now
+        stop.set()
+
+    previous = signal.signal(signal.SIGINT, on_sigint) if threading.current_thread() is threading.main_thread() \
+        else None
+    try:
+        return make_plan(problem, frame, cancel=stop.is_set, threads=args.threads,
+                         callback=None if args.quiet else ProgressBar(), **kw)
+    except Cancelled:
+        raise Interrupted() from None
+    except SystemError as exc:  # numba's dispatcher wraps an exception raised while it ran
+        if stop.is_set() or isinstance(exc.__context__, KeyboardInterrupt) or isinstance(exc.__cause__,
+                                                                                        KeyboardInterrupt):
+            raise Interrupted() from None
+        raise
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _cmd_plan(args) -> int:
+    _check_out(args.out)  # before any work
+    sources = [n for n, v in (("--scenario", args.scenario), ("--request", args.request), ("--lat", args.lat))
+               if v is not None]
+    if len(sources) != 1:
+        raise InvalidParameter("plan", "give exactly one of --scenario NAME, --request FILE.json, or --lat/--lon "
+                                       f"with the search's coordinates (got {', '.join(sources) or 'none'})")
+    if args.request is not None:
+        req = _read_request(args.request)
+    elif args.lat is not None:
+        req = _request_from_flags(args)
     else:
-        with open(args.out, "w") as f:
-            f.write(text + "\n")
+        req = {"scenario": args.scenario}
+        if args.last_seen is not None:
+            req["last_seen"] = parse_last_seen(args.last_seen)
+    job = job_from_request(_apply_overrides(req, args))
+    label = (f"plan {job.name!r}" if job.name else f"scenario {req['scenario']}" if "scenario" in req else "plan")
+
+    from .geojson import plan_geojson
+
+    plan = _plan_until_done_or_interrupted(job.problem, job.frame, args, algorithm=job.algorithm,
+                                           population=job.population, iterations=job.iterations, seed=job.seed)
+    doc = plan_geojson(plan)
+    _write_out(args.out, json.dumps(doc, indent=None if args.compact else 1) + "\n")
     r = plan.result
-    print(f"scenario {preset.name}: J={r.fitness:.6f} algorithm={r.algorithm} seed={r.seed} "
+    print(f"{label}: J={r.fitness:.6f} algorithm={r.algorithm} seed={r.seed} "
           f"evaluations={r.evaluations} time={r.elapsed_s:.2f} s -> {args.out}", file=sys.stderr)
     return 0
+
+
+def _read_request(path: str) -> dict:
+    try:
+        with (sys.stdin if path == "-" else open(path)) as f:
+            return json.load(f)
+    except OSError as exc:
+        raise InvalidParameter("--request", f"cannot read {path}: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise InvalidParameter("--request", f"{path} is not valid JSON: {exc}") from None
 
 
 def _cmd_scenarios(args) -> int:
@@ -88,22 +278,53 @@ def _cmd_export(args) -> int:
     return 0
 
 
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("pde-search")
+    except metadata.PackageNotFoundError:  # pragma: no cover - a source tree without an install
+        return "unknown"
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .optimizers import ALGORITHMS
     from .presets import PRESETS
 
     ap = argparse.ArgumentParser(prog="pde-search", description=__doc__)
+    ap.add_argument("--version", action="version", version=f"pde-search {_version()}")
     sub = ap.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("plan", help="plan a search path for a preset and write its GeoJSON")
-    p.add_argument("--scenario", required=True, choices=list(PRESETS), help="paper scenario 1..6 or 'experiment'")
+    p = sub.add_parser("plan", help="plan a search path and write its GeoJSON",
+                       description="Plan a search path: for a preset (--scenario), for the JSON of a POST /plans "
+                                   "request (--request), or for coordinates given as flags (--lat/--lon ...).")
+    p.add_argument("--scenario", default=None, choices=list(PRESETS), help="paper scenario 1..6 or 'experiment'")
+    p.add_argument("--request", default=None, metavar="FILE.json",
+                   help="a POST /plans request body (same fields, defaults and checks as the API; - for stdin)")
+    c = p.add_argument_group("a search by coordinates (the common case of --request)")
+    c.add_argument("--lat", type=float, default=None, help="last known position, latitude (degrees)")
+    c.add_argument("--lon", type=float, default=None, help="last known position, longitude (degrees)")
+    c.add_argument("--start-lat", type=float, default=None, help="UAV start, latitude (degrees)")
+    c.add_argument("--start-lon", type=float, default=None, help="UAV start, longitude (degrees)")
+    c.add_argument("--area-m", type=float, default=200.0,
+                   help="side of the square search area centred on the last known position (m, default 200)")
+    c.add_argument("--area-height-m", type=float, default=None, help="north-south side if not square (m)")
+    c.add_argument("--target-speed", type=float, default=0.0, help="person's drift speed (m/s, default 0)")
+    c.add_argument("--target-course", type=float, default=0.0, help="drift course, compass degrees (default 0)")
+    c.add_argument("--sigma-m", type=float, default=None, help="belief sigma (m; default 25%% of the area side)")
+    c.add_argument("--last-seen", default=None,
+                   help="time since last seen at take-off: seconds, 40min, 1h30m, or an ISO 8601 time with a zone")
+    c.add_argument("--altitude", type=float, default=None, help="UAV altitude (m, default 6.5)")
+    c.add_argument("--uav-speed", type=float, default=None, help="UAV max speed (m/s, default 5)")
+    c.add_argument("--looks", type=int, default=None, help="number of looks (default 30)")
+    c.add_argument("--name", default=None, help="a label for the plan")
     p.add_argument("--sigma-fraction", type=float, default=None,
                    help="initial belief sigma as a fraction of the map side (default 0.5; experiment 0.25)")
-    p.add_argument("--algorithm", default="pde", choices=sorted(ALGORITHMS))
-    p.add_argument("--population", type=int, default=500)
-    p.add_argument("--iterations", type=int, default=100)
+    p.add_argument("--algorithm", default=None, choices=sorted(ALGORITHMS), help="default pde")
+    p.add_argument("--population", type=int, default=None, help="default 500")
+    p.add_argument("--iterations", type=int, default=None, help="default 100")
     p.add_argument("--seed", type=int, default=None, help="random seed (recorded in the plan; random if omitted)")
-    p.add_argument("--cell-m", type=float, default=1.0, help="grid cell side in metres (default 1)")
+    p.add_argument("--cell-m", type=float, default=None, help="grid cell side in metres (default 1)")
     p.add_argument("--threads", type=int, default=None, help="planner threads (default: all cores)")
     p.add_argument("--out", required=True, help="output GeoJSON file, or - for stdout")
     p.add_argument("--compact", action="store_true", help="write JSON without indentation")
@@ -140,7 +361,11 @@ def main(argv: list[str] | None = None) -> int:
     except InvalidParameter as exc:
         print(f"pde-search: invalid {exc.field}: {exc.reason}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except RequestErrors as exc:
+        for field, msg in exc.errors:
+            print(f"pde-search: invalid {field}: {msg}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, Interrupted):
         print("\npde-search: interrupted", file=sys.stderr)
         return 130
 

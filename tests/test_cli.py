@@ -1,8 +1,12 @@
 """The pde-search command line, run as a user runs it."""
 import json
 import os
+import re
+import signal
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -59,3 +63,86 @@ def test_scenarios_lists_the_presets():
     for name in PRESETS:
         assert name in r.stdout
     assert len(json.loads(run("scenarios", "--json").stdout)) == len(PRESETS)
+
+
+def test_version():
+    from importlib import metadata
+
+    assert run("--version").stdout.strip() == f"pde-search {metadata.version('pde-search')}"
+
+
+@pytest.mark.parametrize("case", ["missing folder", "a folder", "read-only folder"])
+def test_bad_out_fails_at_once_with_a_clear_message(case, tmp_path: Path):
+    if case == "missing folder":
+        out, want = tmp_path / "no" / "such" / "plan.geojson", f"folder {tmp_path / 'no' / 'such'} does not exist"
+    elif case == "a folder":
+        out, want = tmp_path, f"{tmp_path} is a folder"
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root writes into read-only folders: no read-only folder to test with")
+        ro = tmp_path / "ro"
+        ro.mkdir(mode=0o500)
+        out, want = ro / "plan.geojson", "cannot write to"
+    t0 = time.monotonic()
+    # the paper's full budget: would take a long time if the check came after planning
+    r = run("plan", "--scenario", "6", "--out", str(out), check=False)
+    elapsed = time.monotonic() - t0
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.startswith("pde-search: invalid --out: ") and want in r.stderr and "Traceback" not in r.stderr
+    assert elapsed < 1.0, f"took {elapsed:.2f} s"
+
+
+def test_ctrl_c_prints_interrupted_and_exits_130(tmp_path: Path):
+    out = tmp_path / "plan.geojson"
+    p = subprocess.Popen([*CLI, "plan", "--scenario", "6", "--iterations", "10000", "--seed", "1", "--out", str(out)],
+                         stderr=subprocess.PIPE, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    err = bytearray()
+
+    def read():
+        while chunk := os.read(p.stderr.fileno(), 4096):
+            err.extend(chunk)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 120
+    while not re.search(rb"\] [1-9]\d*/10000", bytes(err)):  # planning, past the first iteration
+        assert p.poll() is None and time.monotonic() < deadline, bytes(err).decode()
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    assert p.wait(30) == 130
+    reader.join(5)
+    text = bytes(err).decode()
+    assert text.rstrip().endswith("pde-search: interrupted") and "Traceback" not in text and "SystemError" not in text
+    assert not out.exists() and list(tmp_path.iterdir()) == []  # nothing half-written
+
+
+def test_coordinate_flags_are_the_same_search_as_the_request(tmp_path: Path):
+    request = {"last_known": {"lat": 21.05, "lon": 105.77},
+               "search_area": {"center": {"lat": 21.05, "lon": 105.77}, "width_m": 120, "height_m": 120},
+               "target": {"speed_mps": 1.2, "course_deg": 90},
+               "uav": {"start": {"lat": 21.0497, "lon": 105.7697}, "altitude_m": 10},
+               "last_seen": 300, "optimizer": {"population": 8, "iterations": 2, "seed": 4}}
+    (tmp_path / "req.json").write_text(json.dumps(request))
+    run("plan", "--request", str(tmp_path / "req.json"), "--out", str(tmp_path / "a.geojson"), "--quiet")
+    run("plan", "--lat", "21.05", "--lon", "105.77", "--start-lat", "21.0497", "--start-lon", "105.7697",
+        "--area-m", "120", "--target-speed", "1.2", "--target-course", "90", "--altitude", "10",
+        "--last-seen", "5min", "--population", "8", "--iterations", "2", "--seed", "4",
+        "--out", str(tmp_path / "b.geojson"), "--quiet")
+    a, b = (json.loads((tmp_path / n).read_text()) for n in ("a.geojson", "b.geojson"))
+    assert a["features"] == b["features"] and a["plan"]["problem"] == b["plan"]["problem"]
+    assert a["plan"]["problem"]["t_start_s"] == 300.0
+    r = run("plan", "--lat", "21.05", "--lon", "105.77", "--start-lat", "21.06", "--start-lon", "105.77",
+            "--out", str(tmp_path / "c.geojson"), check=False)
+    assert r.returncode == 2
+    assert re.fullmatch(r"pde-search: invalid uav\.start: \(21\.06, 105\.77\) lies \d+ m north of the search area\n",
+                        r.stderr), r.stderr
+    r = run("plan", "--lat", "21.05", "--lon", "105.77", "--out", str(tmp_path / "c.geojson"), check=False)
+    assert r.returncode == 2 and "--start-lat" in r.stderr and "--start-lon" in r.stderr
+
+
+@pytest.mark.parametrize("given", ["2400", "40min", "40 m", "0h40m", "2399s"])
+def test_last_seen_durations(given):
+    from pde_search.cli import parse_last_seen
+
+    assert parse_last_seen(given) == (2399.0 if given.endswith("s") else 2400.0)
+    assert parse_last_seen("2026-12-14T09:20:00+07:00") == "2026-12-14T09:20:00+07:00"
