@@ -9,11 +9,12 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
+from fastapi_offline import FastAPIOffline
 from starlette.concurrency import run_in_threadpool
 
 from . import errors
 from .db import make_engine, make_sessionmaker, migrate
-from .routes import plans, system
+from .routes import plans, system, ui
 from .settings import Settings, get_settings
 
 DESCRIPTION = """Search-and-rescue UAV path planning (Polar-coordinate Differential Evolution).
@@ -52,8 +53,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version = metadata.version("pde-search")
     except metadata.PackageNotFoundError:  # pragma: no cover
         version = "unknown"
-    app = FastAPI(title="pde-search planning service", version=version, description=DESCRIPTION,
-                  lifespan=lifespan)
+    # /docs and /redoc with Swagger UI and ReDoc from the installed fastapi-offline package: no CDN
+    app: FastAPI = FastAPIOffline(title="pde-search planning service", version=version, description=DESCRIPTION,
+                                  lifespan=lifespan)
     app.state.settings = settings
     app.state.engine = engine
     app.state.sessionmaker = make_sessionmaker(engine)
@@ -63,8 +65,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_exception_handler(errors.RequestInvalid, errors.request_invalid_handler)
     app.add_exception_handler(Exception, errors.unhandled_handler)
     app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(ui.ContentSecurityPolicy, policy=ui.content_security_policy(settings.tile_url))
 
     app.include_router(system.router)
+    app.include_router(ui.router)
+    ui.mount_static(app)
     app.include_router(plans.router)
     mission = _mission_router()
     if mission is not None:

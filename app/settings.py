@@ -64,6 +64,12 @@ class Settings(BaseSettings):
     progress_interval_s: float = Field(1.0, ge=0, description="progress is written at most this often (s)")
     cancel_poll_s: float = Field(0.1, ge=0, description="a running plan checks for cancellation at most this often")
 
+    # --- the map page at /
+    tile_url: str = Field("", description="background map tiles for the page, a Leaflet URL template such as "
+                          "http://tiles.local/{z}/{x}/{y}.png (a tile server on the team's network); empty: no tiles, "
+                          "a plain background with a metre grid, so the page needs no network")
+    tile_attribution: str = Field("", description="attribution shown with the tiles")
+
     # --- vehicles (MAVLink upload, issue 4)
     vehicles: str = Field("", description="vehicles the server may talk to: `name=connection;name2=connection2`")
 
