@@ -6,7 +6,7 @@ the server (no CDN, no tiles, nothing from the internet). Without Chromium (``ap
 install chromium``) or the ``playwright`` package they are skipped with a message, except
 with ``CI=true``, where they must run.
 
-``PDE_PAGE_SCREENSHOT=docs/page.png`` also saves a 1366 x 768 screenshot of the finished plan.
+The README's screenshot (docs/page.png) is made by ``docs/screenshot.py``.
 """
 from __future__ import annotations
 
@@ -221,9 +221,6 @@ def test_plan_on_the_map_in_a_real_browser(browser, server, vehicle, tmp_path):
     plan = api.get(f"/plans/{plan_id}").json()
     assert plan["name"] == "browser test" and round(plan["result"]["detection_probability"], 4) == j
     assert plan["problem"]["t_start_s"] == 60.0 and plan["request"]["uav"]["altitude_m"] == 12
-
-    if os.environ.get("PDE_PAGE_SCREENSHOT"):
-        page.screenshot(path=os.environ["PDE_PAGE_SCREENSHOT"])
 
     # downloads: the GeoJSON is the API's, the .plan opens in MAVSDK's QGroundControl importer
     with page.expect_download() as d:
