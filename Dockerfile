@@ -1,7 +1,7 @@
 # One image for the planning service: docker-compose.yml runs it as the API and as the worker.
 #   docker build -t pde-search .
-#   docker run -p 127.0.0.1:8000:8000 -v pde-data:/data pde-search          # API
-#   docker run -v pde-data:/data pde-search python -m worker                 # worker
+#   docker run -p 127.0.0.1:8000:8000 -v pde-data:/data --env-file .env pde-search   # API + map page
+#   docker run -v pde-data:/data --env-file .env pde-search python -m worker     # worker (health: python -m worker --check)
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
@@ -34,7 +34,7 @@ ENV DATABASE_URL=sqlite:////data/pde_search.db \
     PDE_HOST=0.0.0.0 \
     PDE_PORT=8000
 VOLUME ["/data"]
-EXPOSE 8000
+EXPOSE 8000 14550/udp
 
 # the API; the worker service runs `python -m worker` from the same image
 CMD ["sh", "-c", "exec uvicorn app.main:app --host \"$PDE_HOST\" --port \"$PDE_PORT\" --proxy-headers"]

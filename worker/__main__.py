@@ -71,6 +71,33 @@ def supervise(overrides: dict, processes: int, level: str, parent_pid: int | Non
     return 0
 
 
+def check(settings) -> int:
+    """``--check``: 0 when a worker process on this host has a fresh heartbeat (a container's health check)."""
+    import socket
+
+    from app import store
+    from app.db import make_engine, make_sessionmaker
+
+    host = socket.gethostname()
+    engine = make_engine(settings.database_url, busy_timeout_s=min(5.0, settings.sqlite_busy_timeout_s))
+    try:
+        with make_sessionmaker(engine)() as db:
+            mine = [w for w in store.live_workers(db, settings.worker_timeout_s) if w.hostname == host]
+    except Exception as exc:  # no database, no table yet: not healthy
+        print(f"pde-search-worker: unhealthy: cannot read the workers table: {type(exc).__name__}: {exc}",
+              file=sys.stderr)
+        return 1
+    finally:
+        engine.dispose()
+    if not mine:
+        print(f"pde-search-worker: unhealthy: no worker on {host} has a heartbeat in the last "
+              f"{settings.worker_timeout_s:g} s", file=sys.stderr)
+        return 1
+    print(f"pde-search-worker: ok: {len(mine)} worker(s) on {host}: "
+          + ", ".join(f"{w.id} {w.state}" for w in mine))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="pde-search-worker", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -79,6 +106,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="planner threads per process (default PDE_PLANNER_THREADS, else cores // processes)")
     ap.add_argument("--parent-pid", type=int, default=None, help="stop when this parent process is gone")
     ap.add_argument("--log-level", default=None, help="default PDE_LOG_LEVEL (info)")
+    ap.add_argument("--check", action="store_true",
+                    help="health check: exit 0 when a worker on this host has a heartbeat younger than "
+                         "PDE_WORKER_TIMEOUT_S, 1 otherwise (starts no worker)")
     args = ap.parse_args(argv)
 
     overrides: dict = {}
@@ -95,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     except ValidationError as exc:
         print(f"pde-search-worker: {settings_error(exc)}", file=sys.stderr)
         return 2
+    if args.check:
+        return check(settings)
     level = args.log_level or settings.log_level
     setup_logging(level)
 
