@@ -615,7 +615,7 @@ function applyPreset(name) {
 async function refreshHealth() {
   const el = $("#health");
   try {
-    const r = await fetch("healthz");
+    const r = await fetch("healthz", { headers: state.token ? { Authorization: `Bearer ${state.token}` } : {} });
     const h = await r.json();
     const busy = (h.workers || []).some((w) => w.state === "busy");
     el.textContent = r.ok ? (busy ? "worker busy" : "worker ready") : "no worker";
