@@ -85,14 +85,13 @@ N_PARAMS = 14
 YAW_SPEED_FRACTION = 0.05
 #: ArduCopter YAW_LOOK_AHEAD_MIN_SPEED (m/s)
 LOOK_AHEAD_MIN_SPEED = 1.0
-#: overlap search: coarse step (s) and bisection steps (resolution 0.25/2^8 ~ 1 ms;
-#: ArduPilot itself decides on a 2.5 ms loop)
-_SCAN_STEP = 0.25
-_BISECT = 8
+#: overlap search: bisection steps (resolution ~ overlap / 2^10, a few ms; ArduPilot itself
+#: decides on its 2.5 ms loop)
+_BISECT = 10
 _SETTLED = 1e-3      # rad and rad/s: the yaw follower counts as settled below this
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def wrap_pi(a):
     """Angle wrapped to (-pi, pi]."""
     two_pi = 2.0 * math.pi
@@ -103,15 +102,14 @@ def wrap_pi(a):
 
 
 @njit(cache=True)
-def _corner_ok(pa, ua_x, ua_y, pb, ub_x, ub_y, overlap, speed_min, radius, accel_c):
+def _corner_ok(prof, oa, ua_x, ua_y, ob, ub_x, ub_y, overlap, speed_min, radius, accel_c):
     """ArduPilot's test for starting leg b ``overlap`` seconds before leg a ends: at the
     overlap's midpoint the target is within the radius of the waypoint, slower than both
     legs' limits and accelerating less than the corner limit."""
-    ta = pa[P_T] - 0.5 * overlap
-    s1, v1, a1 = leg_state(pa, ta)
-    s2, v2, a2 = leg_state(pb, 0.5 * overlap)
-    px = ua_x * (s1 - pa[P_LENGTH]) + ub_x * s2
-    py = ua_y * (s1 - pa[P_LENGTH]) + ub_y * s2
+    s1, v1, a1 = leg_state(prof, oa, prof[oa + P_T] - 0.5 * overlap)
+    s2, v2, a2 = leg_state(prof, ob, 0.5 * overlap)
+    px = ua_x * (s1 - prof[oa + P_LENGTH]) + ub_x * s2
+    py = ua_y * (s1 - prof[oa + P_LENGTH]) + ub_y * s2
     vx = ua_x * v1 + ub_x * v2
     vy = ua_y * v1 + ub_y * v2
     ax = ua_x * a1 + ub_x * a2
@@ -121,29 +119,26 @@ def _corner_ok(pa, ua_x, ua_y, pb, ub_x, ub_y, overlap, speed_min, radius, accel
 
 
 @njit(cache=True)
-def corner_overlap(pa, ua_x, ua_y, va, pb, ub_x, ub_y, vb, radius, accel_c):
+def corner_overlap(prof, oa, ua_x, ua_y, va, ob, ub_x, ub_y, vb, radius, accel_c):
     """Seconds by which leg b's S-curve starts before leg a's ends (0: a stop).
 
     The largest overlap that is no longer than a's braking and b's acceleration and passes
-    :func:`_corner_ok`, i.e. the first 2.5 ms tick of ArduPilot's loop at which it would
-    start b, found by a coarse scan and bisection.
+    :func:`_corner_ok`, i.e. the first tick of ArduPilot's loop at which it would start b,
+    found by bisection (the position and speed tests get easier as the overlap shrinks; the
+    acceleration test can only fail for a near-reversal whose midpoint falls in both legs'
+    constant-acceleration phases, and bisection then still ends on a passing overlap).
     """
-    if pa[P_LENGTH] <= 0.0 or pb[P_LENGTH] <= 0.0:
+    if prof[oa + P_LENGTH] <= 0.0 or prof[ob + P_LENGTH] <= 0.0:
         return 0.0
     vmin = min(va, vb)
-    r = min(pa[P_TA], pb[P_TA])
-    if _corner_ok(pa, ua_x, ua_y, pb, ub_x, ub_y, r, vmin, radius, accel_c):
+    r = min(prof[oa + P_TA], prof[ob + P_TA])
+    if _corner_ok(prof, oa, ua_x, ua_y, ob, ub_x, ub_y, r, vmin, radius, accel_c):
         return r
+    lo = 0.0
     hi = r
-    lo = r - _SCAN_STEP
-    while lo > 0.0 and not _corner_ok(pa, ua_x, ua_y, pb, ub_x, ub_y, lo, vmin, radius, accel_c):
-        hi = lo
-        lo -= _SCAN_STEP
-    if lo <= 0.0:
-        lo = 0.0
     for _ in range(_BISECT):
         mid = 0.5 * (lo + hi)
-        if _corner_ok(pa, ua_x, ua_y, pb, ub_x, ub_y, mid, vmin, radius, accel_c):
+        if _corner_ok(prof, oa, ua_x, ua_y, ob, ub_x, ub_y, mid, vmin, radius, accel_c):
             lo = mid
         else:
             hi = mid
@@ -151,15 +146,15 @@ def corner_overlap(pa, ua_x, ua_y, va, pb, ub_x, ub_y, vb, radius, accel_c):
 
 
 @njit(cache=True)
-def _crossing_time(prof, speed):
+def _crossing_time(prof, o, speed):
     """Time after a rest start at which the leg's speed first exceeds ``speed`` (-1: never)."""
-    if prof[P_VC] <= speed or prof[P_T] <= 0.0:
+    if prof[o + P_VC] <= speed or prof[o + P_T] <= 0.0:
         return -1.0
     lo = 0.0
-    hi = prof[P_TA]
+    hi = prof[o + P_TA]
     for _ in range(30):
         mid = 0.5 * (lo + hi)
-        _s, v, _a = leg_state(prof, mid)
+        _s, v, _a = leg_state(prof, o, mid)
         if v > speed:
             hi = mid
         else:
@@ -169,7 +164,7 @@ def _crossing_time(prof, speed):
 
 @njit(cache=True)
 def schedule(wx, wy, speed, hold, params, prof, ux, uy, vlim, start, arrive, complete):
-    """Plan the legs: fill the S-curve profiles ``prof`` (n x LEG_SIZE), unit directions
+    """Plan the legs: fill the S-curve profiles ``prof`` (n * LEG_SIZE, flat), unit directions
     ``ux, uy``, speed limits ``vlim``, the S-curve start times ``start``, the arrival times
     ``arrive`` and the completion (reported reached) times ``complete``."""
     n = wx.shape[0] - 1
@@ -188,15 +183,15 @@ def schedule(wx, wy, speed, hold, params, prof, ux, uy, vlim, start, arrive, com
         if speed[i] > 0.0:
             cur = speed[i]
         vlim[i] = min(cur, vmax)
-        leg_profile(length, vlim[i], params[K_ACCEL], params[K_JERK], params[K_SNAP], prof[i])
+        leg_profile(length, vlim[i], params[K_ACCEL], params[K_JERK], params[K_SNAP], prof, i * LEG_SIZE)
     if n == 0:
         return
     start[0] = params[K_START_LATENCY]
     for i in range(n):
-        end = start[i] + prof[i, P_T]
+        end = start[i] + prof[i * LEG_SIZE + P_T]
         if i < n - 1 and hold[i] <= 0.0:
-            r = corner_overlap(prof[i], ux[i], uy[i], vlim[i], prof[i + 1], ux[i + 1], uy[i + 1],
-                               vlim[i + 1], params[K_RADIUS], params[K_ACCEL_C])
+            r = corner_overlap(prof, i * LEG_SIZE, ux[i], uy[i], vlim[i], (i + 1) * LEG_SIZE,
+                               ux[i + 1], uy[i + 1], vlim[i + 1], params[K_RADIUS], params[K_ACCEL_C])
         else:
             r = 0.0
         if r > 0.0:
@@ -210,7 +205,7 @@ def schedule(wx, wy, speed, hold, params, prof, ux, uy, vlim, start, arrive, com
                 start[i + 1] = complete[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _target_velocity(prof, ux, uy, start, n, tt, j0):
     """(vx, vy, ax, ay) of the position target at time ``tt``; legs before ``j0`` are over."""
     vx = 0.0
@@ -219,8 +214,8 @@ def _target_velocity(prof, ux, uy, start, n, tt, j0):
     ay = 0.0
     j = j0
     while j < n and start[j] <= tt:
-        if tt < start[j] + prof[j, P_T]:
-            _s, v, a = leg_state(prof[j], tt - start[j])
+        if tt < start[j] + prof[j * LEG_SIZE + P_T]:
+            _s, v, a = leg_state(prof, j * LEG_SIZE, tt - start[j])
             vx += ux[j] * v
             vy += uy[j] * v
             ax += ux[j] * a
@@ -229,10 +224,10 @@ def _target_velocity(prof, ux, uy, start, n, tt, j0):
     return vx, vy, ax, ay
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _first_active(prof, start, n, tt, j0):
     """Advance ``j0`` past legs whose S-curve ended before ``tt``."""
-    while j0 < n and start[j0] + prof[j0, P_T] <= tt:
+    while j0 < n and start[j0] + prof[j0 * LEG_SIZE + P_T] <= tt:
         j0 += 1
     return j0
 
@@ -240,7 +235,7 @@ def _first_active(prof, start, n, tt, j0):
 @njit(cache=True)
 def sample_positions(wx, wy, prof, ux, uy, start, lag, t, out_x, out_y, out_speed):
     """Vehicle position and ground speed at the sample times (target ``lag`` s earlier)."""
-    n = prof.shape[0]
+    n = ux.shape[0]
     m = t.shape[0]
     first = 0
     bx = wx[0]
@@ -253,9 +248,9 @@ def sample_positions(wx, wy, prof, ux, uy, start, lag, t, out_x, out_y, out_spee
             bx = wx[0]
             by = wy[0]
         prev = tt
-        while first < n and start[first] + prof[first, P_T] <= tt:
-            bx += ux[first] * prof[first, P_LENGTH]
-            by += uy[first] * prof[first, P_LENGTH]
+        while first < n and start[first] + prof[first * LEG_SIZE + P_T] <= tt:
+            bx += ux[first] * prof[first * LEG_SIZE + P_LENGTH]
+            by += uy[first] * prof[first * LEG_SIZE + P_LENGTH]
             first += 1
         px = bx
         py = by
@@ -263,7 +258,7 @@ def sample_positions(wx, wy, prof, ux, uy, start, lag, t, out_x, out_y, out_spee
         vy = 0.0
         j = first
         while j < n and start[j] <= tt:
-            s, v, _a = leg_state(prof[j], tt - start[j])
+            s, v, _a = leg_state(prof, j * LEG_SIZE, tt - start[j])
             px += ux[j] * s
             py += uy[j] * s
             vx += ux[j] * v
@@ -274,7 +269,7 @@ def sample_positions(wx, wy, prof, ux, uy, start, lag, t, out_x, out_y, out_spee
         out_speed[k] = math.sqrt(vx * vx + vy * vy)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _sqrt_controller(error, p, accel, dt):
     """ArduPilot's sqrt controller: linear (gain p) near zero, constant deceleration
     ``accel`` further out, never stepping past zero within ``dt``."""
@@ -315,8 +310,10 @@ def _merge_windows(wa, wb, count):
 @njit(cache=True)
 def sample_yaw(prof, ux, uy, vlim, start, complete, yaw_mode, yaw_arg, yaw_rate, psi0,
                params, t, out_psi):
-    """Integrate the yaw target and the attitude controller's yaw follower; fill out_psi."""
-    n = prof.shape[0]
+    """Integrate the yaw target and the attitude controller's yaw follower; fill out_psi.
+
+    Returns the number of integration steps taken (a cost measure)."""
+    n = ux.shape[0]
     m = t.shape[0]
     behavior = int(params[K_YAW_BEHAVIOR])
     rmax = params[K_YAW_RATE]
@@ -337,13 +334,14 @@ def sample_yaw(prof, ux, uy, vlim, start, complete, yaw_mode, yaw_arg, yaw_rate,
         wa[nw] = mode_start
         wb[nw] = mode_start
         nw += 1
-        if i < n - 1 and start[i + 1] < start[i] + prof[i, P_T]:
+        if i < n - 1 and start[i + 1] < start[i] + prof[i * LEG_SIZE + P_T]:
             wa[nw] = start[i + 1] + vel_shift
-            wb[nw] = start[i] + prof[i, P_T] + vel_shift
+            wb[nw] = start[i] + prof[i * LEG_SIZE + P_T] + vel_shift
             nw += 1
-        if prof[i, P_LENGTH] > 0.0 and (i == 0 or start[i] >= start[i - 1] + prof[i - 1, P_T]):
+        rest_start = i == 0 or start[i] >= start[i - 1] + prof[(i - 1) * LEG_SIZE + P_T]
+        if prof[i * LEG_SIZE + P_LENGTH] > 0.0 and rest_start:
             thr = LOOK_AHEAD_MIN_SPEED if look_ahead else YAW_SPEED_FRACTION * vlim[i]
-            tx = _crossing_time(prof[i], thr)
+            tx = _crossing_time(prof, i * LEG_SIZE, thr)
             if tx >= 0.0:
                 wa[nw] = start[i] + tx + vel_shift
                 wb[nw] = wa[nw]
@@ -371,6 +369,7 @@ def sample_yaw(prof, ux, uy, vlim, start, complete, yaw_mode, yaw_arg, yaw_rate,
     for kk in range(m):
         t_stop = max(t_stop, t[kk])
     guard = t_stop + 120.0
+    steps = 0
     while k < m:
         # mission leg (mode) at tcur
         while cur < n - 1 and (cur < 0 or tcur >= complete[cur]):
@@ -413,7 +412,7 @@ def sample_yaw(prof, ux, uy, vlim, start, complete, yaw_mode, yaw_arg, yaw_rate,
             wi += 1
         in_window = wi < nw and wa[wi] <= tcur
         if (not in_window and not ramping and abs(err) < _SETTLED and abs(omega) < _SETTLED
-                and ff == 0.0) or tcur > guard:
+                and abs(ff) < _SETTLED) or tcur > guard:
             psi += err
             omega = 0.0
             t_next = wa[wi] if wi < nw else np.inf
@@ -437,6 +436,8 @@ def sample_yaw(prof, ux, uy, vlim, start, complete, yaw_mode, yaw_arg, yaw_rate,
             k += 1
         psi = psi_new
         tcur = t_new
+        steps += 1
+    return steps
 
 
 @njit(cache=True)
@@ -455,7 +456,7 @@ def fly(wx, wy, speed, hold, yaw_mode, yaw_arg, yaw_rate, psi0, params, t,
             out_psi[k] = wrap_pi(psi0)
             out_speed[k] = 0.0
         return 0.0
-    prof = np.empty((n, LEG_SIZE))
+    prof = np.empty(n * LEG_SIZE)
     ux = np.empty(n)
     uy = np.empty(n)
     vlim = np.empty(n)

@@ -28,10 +28,13 @@ The segment durations solve the same kinematic constraints as ArduPilot's
 Units: metres, seconds (m/s, m/s^2, m/s^3, m/s^4). Every function is ``@njit`` and takes
 or fills plain float arrays, so the flight models call them from compiled code.
 
-A leg profile is a float64 array of ``LEG_SIZE`` entries (see the ``P_*`` indices):
+A leg profile is ``LEG_SIZE`` consecutive float64 entries (see the ``P_*`` indices):
 length, cruise speed, total time, the acceleration half's duration and distance, the
 jerk time and peak jerk, and the 8 boundary times of the 7 acceleration-half segments
-with the acceleration, speed and distance at each boundary.
+with the acceleration, speed and distance at each boundary. The profiles of a mission's
+legs sit in one flat buffer; every function takes the buffer and the profile's offset
+(``leg * LEG_SIZE``), because slicing rows in compiled code costs more than the
+evaluation itself.
 """
 from __future__ import annotations
 
@@ -93,16 +96,16 @@ def _hold_for_half_length(pulse, accel, half_length):
 
 
 @njit(cache=True)
-def leg_profile(length, speed, accel, jerk, snap, out):
-    """Fill ``out`` (LEG_SIZE floats) with the rest-to-rest S-curve of one straight leg.
+def leg_profile(length, speed, accel, jerk, snap, out, o):
+    """Fill ``out[o:o + LEG_SIZE]`` with the rest-to-rest S-curve of one straight leg.
 
     length: leg length (m, >= 0); speed: speed limit (m/s); accel: acceleration limit
     (m/s^2); jerk: jerk limit (m/s^3); snap: snap limit (m/s^4), all > 0.
     A zero-length leg gets a zero-duration profile.
     """
     for i in range(LEG_SIZE):
-        out[i] = 0.0
-    out[P_LENGTH] = length
+        out[o + i] = 0.0
+    out[o + P_LENGTH] = length
     if length <= 0.0:
         return
     half = 0.5 * length
@@ -136,34 +139,34 @@ def leg_profile(length, speed, accel, jerk, snap, out):
             t4 = max(t4, 0.0)
         t2 = max(am / jerk - tj, 0.0)
     durations = (tj, t2, tj, t4, tj, t2, tj)
-    out[P_TJ] = tj
-    out[P_JM] = jm
+    out[o + P_TJ] = tj
+    out[o + P_JM] = jm
     # integrate the 7 segments exactly to get the boundary states
     t = 0.0
     a = 0.0
     v = 0.0
     p = 0.0
-    out[P_BT] = 0.0
+    out[o + P_BT] = 0.0
     for k in range(7):
         d = durations[k]
         a, v, p = _advance(_SHAPE[k], _SIGN[k] * jm, tj, d, a, v, p)
         t += d
-        out[P_BT + k + 1] = t
-        out[P_BA + k + 1] = a
-        out[P_BV + k + 1] = v
-        out[P_BP + k + 1] = p
-    out[P_BA + 7] = 0.0            # exact zero at the end of the half
-    vc = out[P_BV + 7]
-    pa = out[P_BP + 7]
+        out[o + P_BT + k + 1] = t
+        out[o + P_BA + k + 1] = a
+        out[o + P_BV + k + 1] = v
+        out[o + P_BP + k + 1] = p
+    out[o + P_BA + 7] = 0.0        # exact zero at the end of the half
+    vc = out[o + P_BV + 7]
+    pa = out[o + P_BP + 7]
     ta = t
     cruise = max(0.0, (length - 2.0 * pa) / vc) if vc > 0.0 else 0.0
-    out[P_VC] = vc
-    out[P_TA] = ta
-    out[P_PA] = pa
-    out[P_T] = 2.0 * ta + cruise
+    out[o + P_VC] = vc
+    out[o + P_TA] = ta
+    out[o + P_PA] = pa
+    out[o + P_T] = 2.0 * ta + cruise
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _advance(shape, j, tj, x, a0, v0, p0):
     """State (a, v, p) after x seconds of one segment from (a0, v0, p0).
 
@@ -189,44 +192,60 @@ def _advance(shape, j, tj, x, a0, v0, p0):
             p0 + v0 * x + 0.5 * a0 * x * x + h * (x * x * x / 6.0 + w * w * x - w * w * w * s))
 
 
-@njit(cache=True)
-def _half_state(prof, tau):
+@njit(cache=True, inline='always')
+def _half_state(prof, o, tau):
     """(a, v, p) of the acceleration half at time tau in [0, Ta]."""
     if tau <= 0.0:
         return 0.0, 0.0, 0.0
-    if tau >= prof[P_TA]:
-        return 0.0, prof[P_VC], prof[P_PA]
+    if tau >= prof[o + P_TA]:
+        return 0.0, prof[o + P_VC], prof[o + P_PA]
     k = 0
-    while k < 6 and tau >= prof[P_BT + k + 1]:
+    while k < 6 and tau >= prof[o + P_BT + k + 1]:
         k += 1
-    return _advance(_SHAPE[k], _SIGN[k] * prof[P_JM], prof[P_TJ], tau - prof[P_BT + k],
-                    prof[P_BA + k], prof[P_BV + k], prof[P_BP + k])
+    # segment k: jerk shape +1 (k = 0, 4), 0 (odd k), -1 (k = 2, 6); jerk sign + (k < 3),
+    # 0 (k = 3), - (k > 3); arithmetic instead of tuple lookups (faster compiled)
+    if k & 1:
+        shape = 0
+    elif k & 2:
+        shape = -1
+    else:
+        shape = 1
+    jm = prof[o + P_JM]
+    j = jm if k < 3 else (0.0 if k == 3 else -jm)
+    return _advance(shape, j, prof[o + P_TJ], tau - prof[o + P_BT + k],
+                    prof[o + P_BA + k], prof[o + P_BV + k], prof[o + P_BP + k])
 
 
-@njit(cache=True)
-def leg_state(prof, tau):
-    """(distance along the leg, speed, acceleration) at ``tau`` seconds after its start.
+@njit(cache=True, inline='always')
+def leg_state(prof, o, tau):
+    """(distance along the leg, speed, acceleration) ``tau`` seconds after the leg's start,
+    for the profile at offset ``o`` of ``prof``.
 
     Clamped: 0 before the start, the leg length after the end (at rest).
     """
-    total = prof[P_T]
-    length = prof[P_LENGTH]
+    total = prof[o + P_T]
+    length = prof[o + P_LENGTH]
     if tau <= 0.0 or total <= 0.0:
         return 0.0, 0.0, 0.0
     if tau >= total:
         return length, 0.0, 0.0
-    ta = prof[P_TA]
+    ta = prof[o + P_TA]
     if tau <= ta:
-        a, v, p = _half_state(prof, tau)
+        a, v, p = _half_state(prof, o, tau)
         return p, v, a
     if tau < total - ta:
-        return prof[P_PA] + prof[P_VC] * (tau - ta), prof[P_VC], 0.0
-    a, v, p = _half_state(prof, total - tau)
+        return prof[o + P_PA] + prof[o + P_VC] * (tau - ta), prof[o + P_VC], 0.0
+    a, v, p = _half_state(prof, o, total - tau)
     return length - p, v, -a
 
 
 def profile(length, speed, accel, jerk, snap):
     """Python convenience: the leg profile array of one leg (see :func:`leg_profile`)."""
     out = np.empty(LEG_SIZE)
-    leg_profile(float(length), float(speed), float(accel), float(jerk), float(snap), out)
+    leg_profile(float(length), float(speed), float(accel), float(jerk), float(snap), out, 0)
     return out
+
+
+def state(prof, tau):
+    """Python convenience: (distance, speed, acceleration) of a :func:`profile` at ``tau``."""
+    return leg_state(prof, 0, float(tau))

@@ -122,15 +122,17 @@ class ArduCopter:
     #: target down; see bench/results/flight_model.md).
     start_latency_s: float = 0.45
     #: model constant: the vehicle's position is the target's ``tracking_lag_s`` earlier
-    #: (AC_PosControl follows with feed-forward; 0 fitted best on the logs)
-    tracking_lag_s: float = 0.0
+    #: (AC_PosControl follows with feed-forward). Fitted: with start_latency_s fixed by the
+    #: reached events, 0.1 s minimises the mean position RMS over the 15 logs.
+    tracking_lag_s: float = 0.1
     #: model constant: the fastest the airframe flies (m/s). Fitted: asked for 15 m/s
     #: (straight_150m_15mps) the SITL quad never exceeded 10 m/s. Whether that is drag at
     #: the lean-angle limit or WPNAV_SPEED acting as a cap is not identified by these logs.
     max_ground_speed_mps: float = 10.0
-    #: model constant: integration step (s) of the yaw follower (accuracy vs speed, see
-    #: bench/results/flight_model.md)
-    yaw_step_s: float = 0.05
+    #: model constant: integration step (s) of the yaw follower. 0.2 s keeps the headings
+    #: within 5 degrees of a 400 Hz integration on all 15 logs (and the errors against the
+    #: logs unchanged) at a quarter of the cost of 0.05 s; see bench/results/flight_model.md
+    yaw_step_s: float = 0.2
 
     def __post_init__(self):
         _check(self, ARDUCOPTER_RANGES)
