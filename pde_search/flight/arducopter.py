@@ -46,9 +46,9 @@ Arguments of :func:`fly` (n legs, m samples):
 ``wx, wy`` (n+1): the start (index 0, where the vehicle hovers at rest) and the n waypoints.
 ``speed`` (n): ground speed of leg i (m/s; <= 0 keeps the previous leg's, the first leg
 WPNAV_SPEED). ``hold`` (n): hold time at the end of leg i (s; ArduPilot keeps whole seconds).
-``yaw_mode`` (n, int64): 0 the autopilot's WP_YAW_BEHAVIOR, 1 CONDITION_YAW to the absolute
-heading ``yaw_arg[i]`` (rad), 2 CONDITION_YAW by the relative angle ``yaw_arg[i]`` (rad, >0
-counter-clockwise). ``yaw_rate`` (n): the command's rate (rad/s, 0 = ATC_SLEW_YAW).
+``yaw_mode`` (n, int64): 0 the autopilot's WP_YAW_BEHAVIOR; CONDITION_YAW to the absolute
+heading ``yaw_arg[i]`` (rad): 1 the short way, 3 counter-clockwise, 4 clockwise; 2
+CONDITION_YAW by the relative angle ``yaw_arg[i]`` (rad, >0 counter-clockwise). ``yaw_rate`` (n): the command's rate (rad/s, 0 = ATC_SLEW_YAW).
 ``psi0``: heading at t0 (rad). ``params``: :meth:`pde_search.flight.vehicle.ArduCopter.to_array`.
 ``t`` (m): sample times (s from t0, ascending is fastest; any order works).
 Outputs (filled): ``out_x, out_y`` (m), ``out_psi`` (rad, wrapped to (-pi, pi]),
@@ -99,6 +99,23 @@ def wrap_pi(a):
     if a <= 0.0:
         a += two_pi
     return a - math.pi
+
+
+@njit(cache=True, inline='always')
+def yaw_delta(mode, arg, base):
+    """Signed turn (rad, >0 counter-clockwise) of a CONDITION_YAW from heading ``base``.
+
+    mode 1: to the absolute heading ``arg`` the short way; 3: counter-clockwise; 4:
+    clockwise (CONDITION_YAW direction -1 / +1); 2: by the relative angle ``arg``.
+    """
+    if mode == 2:
+        return arg
+    d = wrap_pi(arg - base)
+    if mode == 3 and d < 0.0:
+        d += 2.0 * math.pi
+    elif mode == 4 and d > 0.0:
+        d -= 2.0 * math.pi
+    return d
 
 
 @njit(cache=True)
@@ -379,10 +396,7 @@ def sample_yaw(prof, ux, uy, vlim, start, complete, yaw_mode, yaw_arg, yaw_rate,
                 fix_base = target
                 r = yaw_rate[cur] if yaw_rate[cur] > 0.0 else rmax
                 fix_rate = min(r, rmax)
-                if yaw_mode[cur] == 1:
-                    fix_delta = wrap_pi(yaw_arg[cur] - fix_base)
-                else:
-                    fix_delta = yaw_arg[cur]
+                fix_delta = yaw_delta(yaw_mode[cur], yaw_arg[cur], fix_base)
         # velocity direction (position target, or the vehicle for look-ahead)
         tv = tcur - vel_shift
         j0 = _first_active(prof, start, n, tv, j0)
