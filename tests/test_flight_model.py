@@ -312,3 +312,40 @@ def test_mission_file_errors_name_the_item():
     with pytest.raises(InvalidParameter) as exc:
         plan_from_mission({**doc, "waypoints_xy_m": [[0, 0]]})
     assert exc.value.field == "waypoints_xy_m"
+
+
+# ---------------------------------------------------------------- PX4 (unvalidated: no logs)
+
+@settings(max_examples=8, deadline=None)
+@given(points=legs_strategy, speed=st.floats(2.0, 15.0))
+def test_px4_path_is_continuous_within_acceptance_radius_and_speed_cap(points, speed):
+    pts = [(0.0, 0.0)]
+    for p in points:
+        if math.dist(p, pts[-1]) > 1.0:
+            pts.append(p)
+    if len(pts) < 2:
+        return
+    vehicle = PX4()
+    traj = predict(FlightPlan.through(pts, 20.0, speed), vehicle)
+    t = np.arange(-0.2, traj.duration_s + 0.5, 0.005)
+    p = traj.sample(t)
+    step = np.hypot(np.diff(p.x_m), np.diff(p.y_m)) / 0.005
+    assert step.max() <= p.speed_mps.max() * 1.01 + 1e-6            # no jumps
+    assert p.speed_mps.max() <= min(speed, vehicle.MPC_XY_VEL_MAX) * (1 + 1e-9)
+    for (x, y) in pts[1:]:
+        assert np.min(np.hypot(p.x_m - x, p.y_m - y)) <= vehicle.NAV_ACC_RAD + 1e-6
+    assert math.hypot(p.x_m[-1] - pts[-1][0], p.y_m[-1] - pts[-1][1]) < 1e-9
+    rate = np.abs(np.diff(np.unwrap(p.psi_rad)) / np.diff(t))
+    assert rate.max() <= math.radians(vehicle.MPC_YAWRAUTO_MAX) * 1.001
+
+
+def test_px4_waits_at_a_waypoint_until_its_heading_is_reached():
+    vehicle = PX4()
+    fly_on = FlightPlan(0, 0, 20.0, (Leg(4, 0, 5.0), Leg(8, 0)), start_heading_deg=90.0)
+    turn = FlightPlan(0, 0, 20.0, (Leg(4, 0, 5.0, yaw=YawCommand(heading_deg=270.0)), Leg(8, 0)),
+                      start_heading_deg=90.0)
+    a, b = predict(fly_on, vehicle), predict(turn, vehicle)
+    # 180 degrees at 60 deg/s with 20 deg/s^2 takes longer than the 4 m leg: it stops and waits
+    assert b.reached_s[0] > a.reached_s[0] + 2.0
+    p = b.sample([b.reached_s[0]])
+    assert angle_diff_deg(p.heading_deg[0], 270.0) < vehicle.MIS_YAW_ERR + 0.5
