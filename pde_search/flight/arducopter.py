@@ -89,6 +89,10 @@ LOOK_AHEAD_MIN_SPEED = 1.0
 #: decides on its 2.5 ms loop)
 _BISECT = 10
 _SETTLED = 1e-3      # rad and rad/s: the yaw follower counts as settled below this
+#: a corner counts as trackable if its midpoint turn rate is within this fraction of
+#: ATC_SLEW_YAW and reaching it takes within this fraction of ATC_ACCEL_Y_MAX
+_TRACK_RATE = 0.95
+_TRACK_ACCEL = 0.5
 
 
 @njit(cache=True, inline='always')
@@ -306,20 +310,27 @@ def _sqrt_controller(error, p, accel, dt):
 
 
 @njit(cache=True)
-def _merge_windows(wa, wb, count):
-    """Sort the intervals [wa, wb] by start and merge the overlapping ones in place;
-    return how many disjoint intervals remain."""
+def _merge_windows(wa, wb, wl, count):
+    """Sort the intervals [wa, wb] by start and merge the overlapping ones in place; return
+    how many disjoint intervals remain. Labels ``wl``: -2 an instant (a mode change, a rest
+    start), -1 a corner the follower cannot track exactly, >= 0 the index of a corner it
+    can. A merged interval keeps a corner's label only if that corner is all it contains
+    besides instants; else it is -1 (integrate) or -2 (instants only)."""
     order = np.argsort(wa[:count])
     a2 = wa[:count][order].copy()
     b2 = wb[:count][order].copy()
+    l2 = wl[:count][order].copy()
     k = 0
     for i in range(count):
         if k > 0 and a2[i] <= wb[k - 1]:
             if b2[i] > wb[k - 1]:
                 wb[k - 1] = b2[i]
+            if l2[i] != -2:
+                wl[k - 1] = l2[i] if wl[k - 1] == -2 else -1
         else:
             wa[k] = a2[i]
             wb[k] = b2[i]
+            wl[k] = l2[i]
             k += 1
     return k
 
@@ -345,15 +356,31 @@ def sample_yaw(prof, ux, uy, vlim, start, complete, yaw_mode, yaw_arg, yaw_rate,
     # mode changes (a slew in progress keeps the integration going by itself)
     wa = np.empty(3 * n + 1)
     wb = np.empty(3 * n + 1)
+    wl = np.empty(3 * n + 1, dtype=np.int64)
     nw = 0
     for i in range(n):
         mode_start = complete[i - 1] if i > 0 else 0.0
         wa[nw] = mode_start
         wb[nw] = mode_start
+        wl[nw] = -2
         nw += 1
         if i < n - 1 and start[i + 1] < start[i] + prof[i * LEG_SIZE + P_T]:
             wa[nw] = start[i + 1] + vel_shift
             wb[nw] = start[i] + prof[i * LEG_SIZE + P_T] + vel_shift
+            wl[nw] = -1
+            if (behavior == 1 or behavior == 2) and yaw_mode[i] == 0 and yaw_mode[i + 1] == 0:
+                # the turn rate peaks at the corner's midpoint: if it stays well inside the
+                # slew and acceleration limits there, the feed-forward follower tracks the
+                # target exactly and the heading is the target's (no integration needed)
+                tm = 0.5 * (wa[nw] + wb[nw])
+                vx, vy, ax, ay = _target_velocity(prof, ux, uy, start, n, tm, 0)
+                spd2 = vx * vx + vy * vy
+                thr = YAW_SPEED_FRACTION * min(vlim[i], vlim[i + 1])
+                if spd2 > 4.0 * thr * thr:
+                    apex = abs(vx * ay - vy * ax) / spd2
+                    half = 0.5 * (wb[nw] - wa[nw])
+                    if apex <= _TRACK_RATE * rmax and (amax <= 0.0 or apex <= _TRACK_ACCEL * amax * half):
+                        wl[nw] = i
             nw += 1
         rest_start = i == 0 or start[i] >= start[i - 1] + prof[(i - 1) * LEG_SIZE + P_T]
         if prof[i * LEG_SIZE + P_LENGTH] > 0.0 and rest_start:
@@ -362,8 +389,9 @@ def sample_yaw(prof, ux, uy, vlim, start, complete, yaw_mode, yaw_arg, yaw_rate,
             if tx >= 0.0:
                 wa[nw] = start[i] + tx + vel_shift
                 wb[nw] = wa[nw]
+                wl[nw] = -2
                 nw += 1
-    nw = _merge_windows(wa, wb, nw)
+    nw = _merge_windows(wa, wb, wl, nw)
 
     psi = psi0              # follower (attitude target), unwrapped
     omega = 0.0
@@ -434,6 +462,36 @@ def sample_yaw(prof, ux, uy, vlim, start, complete, yaw_mode, yaw_arg, yaw_rate,
                 out_psi[k] = wrap_pi(psi)
                 k += 1
             tcur = t_next
+            continue
+        if (in_window and wl[wi] >= 0 and abs(err) < _SETTLED and abs(omega) < _SETTLED
+                and tcur <= wa[wi] + 1e-9):
+            # a trackable corner entered settled: the heading is the target's throughout
+            t_end = wb[wi]
+            run = psi
+            last = psi_pc
+            jk = j0
+            while k < m and t[k] <= t_end:
+                jk = _first_active(prof, start, n, t[k], jk)
+                vx, vy, ax, ay = _target_velocity(prof, ux, uy, start, n, t[k], jk)
+                if vx * vx + vy * vy > thr * thr:
+                    hd = math.atan2(vy, vx)
+                    run += wrap_pi(hd - last)
+                    last = hd
+                out_psi[k] = wrap_pi(run)
+                k += 1
+            jk = _first_active(prof, start, n, t_end, jk)
+            vx, vy, ax, ay = _target_velocity(prof, ux, uy, start, n, t_end, jk)
+            if vx * vx + vy * vy > thr * thr:
+                hd = math.atan2(vy, vx)
+                run += wrap_pi(hd - last)
+                last = hd
+            psi = run
+            psi_pc = last
+            rate_pc = 0.0
+            target = last
+            omega = 0.0
+            tcur = t_end
+            wi += 1
             continue
         # one step of the attitude controller's yaw shaping
         want = ff + _sqrt_controller(err, gain, amax, h)
