@@ -166,9 +166,38 @@ def yaw_step_study(prefixes, steps=(0.05, 0.1, 0.2)):
             diffs.append(angle_diff_deg(p.heading_deg, fine[log.name]))
             meds.append(np.median(angle_diff_deg(p.heading_deg, log.heading_deg)))
         d = np.concatenate(diffs)
-        us, _, _, _ = time_core(speed_mission(), ArduCopter(yaw_step_s=h), batches=10)
-        rows.append((h, float(np.percentile(d, 99)), float(d.max()), float(max(meds)), us))
+        rows.append((h, float(np.percentile(d, 99)), float(d.max()), float(max(meds))))
     return rows
+
+
+def speed_table(prefixes, steps=(0.2, 0.1, 0.05)):
+    """us per call of the compiled core: the 10-leg mission and two flown missions whose
+    corners are too sharp to track exactly (the yaw follower is integrated there)."""
+    by_name = {p.name: p for p in prefixes}
+    missions = [("10 legs, 80 m sweeps at 8 m/s (speed_mission)", speed_mission())]
+    for name in ("lawnmower_60x10_5mps", "zigzag_10m_turn90_5mps"):
+        if name in by_name:
+            missions.append((f"{name} (log's mission)", load_log(by_name[name]).plan))
+    rows = []
+    for label, plan in missions:
+        times = []
+        for h in steps:
+            us, us_py, dur, ns = time_core(plan, ArduCopter(yaw_step_s=h), batches=15)
+            times.append(us)
+            if h == steps[0]:
+                first = (dur, ns, us_py)
+        rows.append((label, len(plan.legs), first[0], first[1], times, first[2]))
+    return rows
+
+
+def tracking_check() -> float:
+    """Max heading difference (deg) between the exactly tracked corners of the 10-leg
+    mission and a 400 Hz integration of the yaw follower."""
+    plan = speed_mission()
+    a = predict(plan, ArduCopter())
+    t = np.arange(0.0, a.duration_s, 0.1)
+    b = predict(plan, ArduCopter(yaw_step_s=0.0025, yaw_track_fraction=0.0))
+    return float(angle_diff_deg(a.sample(t).heading_deg, b.sample(t).heading_deg).max())
 
 
 def verdict(ok: bool) -> str:
@@ -187,7 +216,8 @@ def main(argv=None) -> int:
     started = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     rows = [evaluate(p) for p in prefixes]
     vehicle = ArduCopter()
-    us_core, us_py, dur, nsamp = time_core(speed_mission(), vehicle)
+    speeds = speed_table(prefixes)
+    track_diff = tracking_check()
     steps = yaw_step_study(prefixes)
 
     L = []
@@ -255,16 +285,29 @@ def main(argv=None) -> int:
              "sweeps with a rate, WP_YAW_BEHAVIOR other than 2, and the whole PX4 model.")
     L.append("")
     L.append("## Speed of the compiled core\n")
-    L.append(f"`arducopter.fly` on a 10-leg mission ({dur:.0f} s: five 80 m sweeps 20 m apart at 8 m/s), "
-             f"{nsamp} samples (one per second), defaults: **{us_core:.1f} us per call** from compiled code "
-             f"(best of 30 batches of 200), {us_py:.1f} us per `Trajectory.sample` call from Python "
-             "(array set-up and dispatch included). Budget: about 20 us.\n")
-    L.append("Yaw integration step (`yaw_step_s`) against a 400 Hz integration (ArduPilot's loop rate) over all "
-             "15 logs' samples:\n")
-    L.append("| yaw_step_s | p99 difference (deg) | max difference (deg) | worst median yaw error vs the logs (deg) | us per call (10-leg mission) |")
-    L.append("|---|---|---|---|---|")
-    for h, p99, mx, worst, us in steps:
-        L.append(f"| {h:g} | {p99:.1f} | {mx:.1f} | {worst:.1f} | {us:.1f} |")
+    label, legs, dur, nsamp, times, us_py = speeds[0]
+    L.append(f"`arducopter.fly` called from compiled code (best of 15 batches of 200 calls), poses at one "
+             f"sample per second. The 10-leg, {dur:.0f} s mission (five 80 m sweeps 20 m apart at 8 m/s): "
+             f"**{times[0]:.1f} us per call** with the default yaw step; {us_py:.1f} us per "
+             "`Trajectory.sample` call from Python (array set-up and dispatch included). Budget: about 20 us.\n")
+    L.append("| mission | legs | duration (s) | samples | yaw_step_s 0.2 (default) | 0.1 | 0.05 |")
+    L.append("|---|---|---|---|---|---|---|")
+    for label, legs, dur, nsamp, times, _ in speeds:
+        L.append(f"| {label} | {legs} | {dur:.0f} | {nsamp} | " + " | ".join(f"{u:.1f} us" for u in times) + " |")
+    L.append("")
+    L.append("The cost is the S-curve planning (about 0.5 us per corner: the overlap search), the positions "
+             "(closed form, about 15 ns per sample) and the yaw: a corner whose turn rate stays within "
+             "ATC_SLEW_YAW (x 0.95) and whose yaw acceleration stays well within ATC_ACCEL_Y_MAX is tracked "
+             "exactly by ArduPilot's feed-forward yaw control, so the model evaluates the target heading only at "
+             "the samples (on the 10-leg mission the headings differ from a 400 Hz integration of the follower "
+             f"by at most {track_diff:.3f} degree); "
+             "sharper corners (the 5 m/s zigzags and the lawnmower's 10 m cross legs) integrate the yaw follower "
+             "with step `yaw_step_s`.\n")
+    L.append("Yaw integration step against a 400 Hz integration (ArduPilot's loop rate) over all 15 logs' samples:\n")
+    L.append("| yaw_step_s | p99 difference (deg) | max difference (deg) | worst median yaw error vs the logs (deg) |")
+    L.append("|---|---|---|---|")
+    for h, p99, mx, worst in steps:
+        L.append(f"| {h:g} | {p99:.1f} | {mx:.1f} | {worst:.1f} |")
     L.append("")
     L.append("## Fitted constants\n")
     L.append("- `start_latency_s` = 0.45: the S-curve of the first leg starts this long after t0; fitted to the "

@@ -188,6 +188,21 @@ def test_hover_sweep_yaws_through_the_angle_while_holding():
     assert np.abs(np.diff(turned) / np.diff(p.t_s)).max() <= math.radians(30.0) * 1.001
 
 
+def test_exactly_tracked_corners_match_a_fine_integration_of_the_yaw_follower():
+    """Gentle corners skip the yaw integration (the heading is the target's); that must be
+    what integrating ArduPilot's follower at 400 Hz gives."""
+    pts = [(0, 0), (80, 0), (80, 20), (0, 20), (0, 40), (80, 40)]
+    plan = FlightPlan.through(pts, 30.0, 8.0)
+    fast = predict(plan, ArduCopter())
+    t = np.arange(0.0, fast.duration_s, 0.1)
+    exact = fast.sample(t).heading_deg
+    integrated = predict(plan, ArduCopter(yaw_step_s=0.0025, yaw_track_fraction=0.0)).sample(t).heading_deg
+    assert angle_diff_deg(exact, integrated).max() < 0.1
+    # and the shortcut is really taken here: the coarse default step alone would differ more
+    coarse = predict(plan, ArduCopter(yaw_track_fraction=0.0)).sample(t).heading_deg
+    assert angle_diff_deg(coarse, integrated).max() > 0.1
+
+
 def test_speed_above_the_airframe_limit_is_flown_at_the_limit():
     vehicle = ArduCopter()
     traj = predict(FlightPlan.through([(0, 0), (300, 0)], 20.0, 15.0), vehicle)

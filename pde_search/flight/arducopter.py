@@ -79,7 +79,8 @@ K_START_LATENCY = 10
 K_LAG = 11
 K_VMAX = 12
 K_YAW_STEP = 13
-N_PARAMS = 14
+K_TRACK = 14         # corners with turn rate below this fraction of ATC_SLEW_YAW: exact
+N_PARAMS = 15
 
 #: AC_PosControl updates its yaw target only above this fraction of the leg speed
 YAW_SPEED_FRACTION = 0.05
@@ -89,9 +90,8 @@ LOOK_AHEAD_MIN_SPEED = 1.0
 #: decides on its 2.5 ms loop)
 _BISECT = 10
 _SETTLED = 1e-3      # rad and rad/s: the yaw follower counts as settled below this
-#: a corner counts as trackable if its midpoint turn rate is within this fraction of
+#: a corner counts as trackable if its midpoint turn rate is within params[K_TRACK] of
 #: ATC_SLEW_YAW and reaching it takes within this fraction of ATC_ACCEL_Y_MAX
-_TRACK_RATE = 0.95
 _TRACK_ACCEL = 0.5
 
 
@@ -379,7 +379,7 @@ def sample_yaw(prof, ux, uy, vlim, start, complete, yaw_mode, yaw_arg, yaw_rate,
                 if spd2 > 4.0 * thr * thr:
                     apex = abs(vx * ay - vy * ax) / spd2
                     half = 0.5 * (wb[nw] - wa[nw])
-                    if apex <= _TRACK_RATE * rmax and (amax <= 0.0 or apex <= _TRACK_ACCEL * amax * half):
+                    if apex <= params[K_TRACK] * rmax and (amax <= 0.0 or apex <= _TRACK_ACCEL * amax * half):
                         wl[nw] = i
             nw += 1
         rest_start = i == 0 or start[i] >= start[i - 1] + prof[(i - 1) * LEG_SIZE + P_T]

@@ -256,6 +256,7 @@ class Trajectory:
     vehicle: Vehicle
     reached_s: np.ndarray      # per leg: when the autopilot reports its waypoint reached (s)
     duration_s: float          # t0 to the last waypoint reached (s)
+    inputs: CoreInputs = field(repr=False, compare=False, default=None)   # the core's arrays
 
     def sample(self, times) -> Poses:
         """Poses at ``times`` (s from t0; any order, any shape flattened; before 0 the
@@ -263,7 +264,7 @@ class Trajectory:
         t = np.ascontiguousarray(np.asarray(times, dtype=float).ravel())
         if not np.all(np.isfinite(t)):
             raise InvalidParameter("times", "must be finite")
-        inp = core_inputs(self.plan, self.vehicle)
+        inp = self.inputs if self.inputs is not None else core_inputs(self.plan, self.vehicle)
         m = t.shape[0]
         x, y, psi, spd = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
         reached = np.empty(len(self.plan.legs))
@@ -299,7 +300,7 @@ def predict(plan: FlightPlan, vehicle: Vehicle | None = None) -> Trajectory:
     duration = core_for(vehicle)(inp.wx, inp.wy, inp.speed, inp.hold, inp.yaw_mode, inp.yaw_arg,
                                  inp.yaw_rate, inp.psi0, inp.params, e, e.copy(), e.copy(),
                                  e.copy(), e.copy(), reached)
-    return Trajectory(plan, vehicle, reached, float(duration))
+    return Trajectory(plan, vehicle, reached, float(duration), inp)
 
 
 def sweep_duration_s(sweep_deg: float, rate_dps: float = 0.0, vehicle: Vehicle | None = None) -> float:

@@ -77,6 +77,7 @@ ARDUCOPTER_RANGES: dict[str, tuple[float, float, bool]] = {
     "tracking_lag_s": (0.0, 5.0, True),
     "max_ground_speed_mps": (0.0, 100.0, False),
     "yaw_step_s": (0.0, 0.5, False),
+    "yaw_track_fraction": (0.0, 1.0, True),
 }
 
 
@@ -133,6 +134,11 @@ class ArduCopter:
     #: within 5 degrees of a 400 Hz integration on all 15 logs (and the errors against the
     #: logs unchanged) at a quarter of the cost of 0.05 s; see bench/results/flight_model.md
     yaw_step_s: float = 0.2
+    #: model constant: a corner whose turn rate at its midpoint stays below this fraction
+    #: of ATC_SLEW_YAW (and whose yaw acceleration is well within ATC_ACCEL_Y_MAX) is
+    #: tracked exactly by the feed-forward yaw control: the heading is the target's, with
+    #: no integration (0 = always integrate). Matches a 400 Hz integration within 0.01 deg.
+    yaw_track_fraction: float = 0.95
 
     def __post_init__(self):
         _check(self, ARDUCOPTER_RANGES)
@@ -201,6 +207,7 @@ class ArduCopter:
         p[_ac.K_LAG] = self.tracking_lag_s
         p[_ac.K_VMAX] = self.max_ground_speed_mps
         p[_ac.K_YAW_STEP] = self.yaw_step_s
+        p[_ac.K_TRACK] = self.yaw_track_fraction
         return p
 
 
