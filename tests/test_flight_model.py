@@ -91,9 +91,9 @@ def test_passes_within_the_waypoint_radius_and_respects_speed_accel_and_yaw_rate
     plan = FlightPlan.through(pts, altitude_m=20.0, speed_mps=speed)
     traj = predict(plan, vehicle)
     t, p = dense(traj)
-    # within WPNAV_RADIUS of every waypoint
+    # within WPNAV_RADIUS of every waypoint (up to the 10 ms sampling: speed x 5 ms)
     for (x, y) in pts[1:]:
-        assert np.min(np.hypot(p.x_m - x, p.y_m - y)) <= vehicle.radius_m + 1e-6
+        assert np.min(np.hypot(p.x_m - x, p.y_m - y)) <= vehicle.radius_m + 0.005 * speed
     # never faster than the leg speed (or the airframe's top speed)
     assert p.speed_mps.max() <= min(speed, vehicle.max_ground_speed_mps) * 1.01 + 1e-9
     # acceleration: at most WPNAV_ACCEL along a leg; in a corner two legs' S-curves overlap,
@@ -364,3 +364,13 @@ def test_px4_waits_at_a_waypoint_until_its_heading_is_reached():
     assert b.reached_s[0] > a.reached_s[0] + 2.0
     p = b.sample([b.reached_s[0]])
     assert angle_diff_deg(p.heading_deg[0], 270.0) < vehicle.MIS_YAW_ERR + 0.5
+
+
+def test_mission_without_local_waypoints_is_placed_from_the_items_latlon():
+    doc = json.loads((LOGS / "lawnmower_60x10_5mps.mission.json").read_text())
+    given, _ = plan_from_mission(doc)
+    doc.pop("waypoints_xy_m")
+    computed, _ = plan_from_mission(doc)
+    # the logs' own local metres are flat-earth; the planner's frame is geodesic: within 0.5 %
+    assert np.abs(computed.waypoints_xy - given.waypoints_xy).max() < 0.005 * 60
+    assert len(computed.legs) == len(given.legs) == 9

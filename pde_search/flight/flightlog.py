@@ -3,7 +3,8 @@
 ``NAME.mission.json`` (the format of ``../shared/flight-logs``; see its README): ``items``
 (the uploaded MAVLink mission: seq, frame, command, params 1-4, x/y lat/lon, z),
 ``waypoints_xy_m`` (home and the waypoints in local metres, east/north), ``altitude_m``,
-``speed_mps``, ``first_waypoint_seq`` / ``last_waypoint_seq`` and ``autopilot_params``.
+``speed_mps``, ``first_waypoint_seq`` / ``last_waypoint_seq`` and ``autopilot_params``
+(without ``waypoints_xy_m`` they are computed from the items' lat/lon around ``home``).
 :func:`plan_from_mission` reads the items the flight model needs, in mission order:
 
 - NAV_WAYPOINT (16) from ``first_waypoint_seq`` to ``last_waypoint_seq``: one leg each, its
@@ -67,13 +68,13 @@ def plan_from_mission(doc: dict) -> tuple[FlightPlan, ArduCopter]:
     """
     if not isinstance(doc, dict):
         raise InvalidParameter("mission", "must be a JSON object")
-    for key in ("items", "waypoints_xy_m", "first_waypoint_seq", "last_waypoint_seq"):
+    for key in ("items", "first_waypoint_seq", "last_waypoint_seq"):
         if key not in doc:
             raise InvalidParameter(key, "missing")
     items = doc["items"]
     if not isinstance(items, list) or not items:
         raise InvalidParameter("items", "must be a non-empty list of mission items")
-    wps = doc["waypoints_xy_m"]
+    wps = doc["waypoints_xy_m"] if "waypoints_xy_m" in doc else _local_waypoints(doc)
     if not isinstance(wps, list) or len(wps) < 2:
         raise InvalidParameter("waypoints_xy_m", "must list home and at least one waypoint")
     xy = []
@@ -151,6 +152,40 @@ def plan_from_mission(doc: dict) -> tuple[FlightPlan, ArduCopter]:
         raise InvalidParameter("autopilot_params", "must be an object of parameter values")
     vehicle = ArduCopter.from_params(params)
     return plan, vehicle
+
+
+def _local_waypoints(doc: dict) -> list:
+    """Home and the mission's waypoints in local metres from the items' lat/lon (for a
+    ``.mission.json`` without ``waypoints_xy_m``): home is ``doc["home"]`` or item seq 0;
+    the frame is the planner's (:class:`pde_search.geo.LocalFrame` on home)."""
+    from ..geo import LocalFrame, check_latlon
+
+    def latlon(it, field):
+        lat, lon = _num(it.get("x"), f"{field}.x"), _num(it.get("y"), f"{field}.y")
+        if abs(lat) > 90.0 or abs(lon) > 180.0:       # degE7 integers
+            lat, lon = lat / 1e7, lon / 1e7
+        check_latlon(lat, lon, field)
+        return lat, lon
+
+    home = doc.get("home")
+    if isinstance(home, dict):
+        h_lat, h_lon = _num(home.get("lat"), "home.lat"), _num(home.get("lon"), "home.lon")
+        check_latlon(h_lat, h_lon, "home")
+    else:
+        seq0 = [i for i, it in enumerate(doc["items"]) if isinstance(it, dict) and it.get("seq") == 0]
+        if not seq0:
+            raise InvalidParameter("waypoints_xy_m", "missing, and no home to compute it from")
+        h_lat, h_lon = latlon(doc["items"][seq0[0]], f"items[{seq0[0]}]")
+    frame = LocalFrame(h_lat, h_lon)
+    first = _int(doc["first_waypoint_seq"], "first_waypoint_seq")
+    last = _int(doc["last_waypoint_seq"], "last_waypoint_seq")
+    out = [[0.0, 0.0]]
+    for i, it in sorted(enumerate(doc["items"]), key=lambda r: r[1].get("seq", 0) if isinstance(r[1], dict) else 0):
+        if isinstance(it, dict) and it.get("command") == CMD_NAV_WAYPOINT and first <= it.get("seq", -1) <= last:
+            lat, lon = latlon(it, f"items[{i}]")
+            x, y = frame.to_xy(lon, lat)
+            out.append([float(x), float(y)])
+    return out
 
 
 def _num_or_nan(v, field: str) -> float:
