@@ -36,6 +36,17 @@ Yaw
     ATC_SLEW_YAW, reached with acceleration ATC_ACCEL_Y_MAX. The follower is integrated with
     step ``yaw_step_s`` only while the target can change (corners, yaw commands, a start from
     rest, a mode change) or the follower has not settled; in between the heading is exact.
+    A corner whose turn rate at its midpoint stays below ``yaw_track_fraction`` x
+    ATC_SLEW_YAW (and its yaw acceleration well within ATC_ACCEL_Y_MAX), entered with the
+    follower settled, is tracked exactly by the feed-forward control: the heading there is
+    the target's, evaluated at the samples only. After a stop the yaw target is still the
+    last direction of travel until the new leg's target speed passes 5 % of its speed
+    (AC_PosControl keeps its yaw target below that speed; unvalidated: no log stops).
+
+Cost: the planning is O(legs) (about 0.5 us per corner), the positions O(samples + legs),
+the yaw O(samples) plus the integration steps of the corners that are not tracked exactly.
+The core allocates its small work arrays per call and touches no global state, so it can
+run in parallel (``prange``).
 
 Conventions: x east, y north (m, local frame), heading ``psi`` in radians counter-clockwise
 from east (as :class:`pde_search.model.looks.Looks`), times in seconds from t0 = the moment
