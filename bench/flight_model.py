@@ -225,7 +225,7 @@ def main(argv=None) -> int:
     L.append(f"Measured {started} on {cpu_model()}, {os.cpu_count()} cores, numba {numba.__version__}. "
              f"Load average when the run started: {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} "
              "(timings on a shared machine are noisy). Reproduce: `.venv/bin/python bench/flight_model.py`.\n")
-    L.append("Model: `pde_search.flight.predict(plan, ArduCopter.from_params(log autopilot_params))`, "
+    L.append("Model: `pde_search.flight.trajectory.predict(plan, ArduCopter.from_params(log autopilot_params))`, "
              "defaults " + ", ".join(f"{k}={v}" for k, v in vehicle.to_dict().items()
                                       if k in ("start_latency_s", "tracking_lag_s", "max_ground_speed_mps", "yaw_step_s"))
              + ". Compared at the log's 20 Hz samples from t0 (the first waypoint's `current` event) "
