@@ -51,7 +51,7 @@ def legs_doc(doc, legs):
                               "properties": {"kind": "waypoint", "index": i, "x_m": x, "y_m": y, "heading_deg": 0.0,
                                              "altitude_m": start["properties"]["altitude_m"], "t_s": float(i),
                                              "speed_mps": speed, "hold_s": hold, "yaw_deg": yaw,
-                                             "yaw_rate_dps": rate}})
+                                             "yaw_rate_dps": rate or 0.0}})
     return d
 
 
@@ -155,8 +155,9 @@ def _segment_distance(p, a, b) -> float:
 
 
 def test_per_leg_speed_hold_and_yaw(doc):
-    d = legs_doc(doc, [(20.0, 10.0, 3.0, 0.0, None, None), (20.0, 40.0, 3.0, 0.0, None, None),
+    d = legs_doc(doc, [(20.0, 10.0, 3.0, 0.0, None, 0), (20.0, 40.0, 3.0, 0.0, None, 0),
                        (60.0, 40.0, 5.0, 0.0, None, None), (60.0, 40.0, 5.0, 8.0, 270.0, 30.0)])
+    slow = legs_doc(doc, [(60.0, 40.0, 5.0, 8.0, 270.0, 0.0)])
     ap = M.build_mission(d, autopilot="ardupilot")
     cmds = commands(ap)
     speeds = [it.param2 for it in ap if it.command == mav.MAV_CMD_DO_CHANGE_SPEED]
@@ -164,13 +165,20 @@ def test_per_leg_speed_hold_and_yaw(doc):
     wp_seq = [i for i, it in enumerate(ap) if it.command == mav.MAV_CMD_NAV_WAYPOINT][1:]
     assert ap[wp_seq[2] - 1].command == mav.MAV_CMD_DO_CHANGE_SPEED  # right before the leg it is for
     yaw = ap[wp_seq[3] - 1]
-    assert yaw.command == mav.MAV_CMD_CONDITION_YAW and (yaw.param1, yaw.param2, yaw.param4) == (270.0, 30.0, 0.0)
+    assert yaw.command == mav.MAV_CMD_CONDITION_YAW and (yaw.param1, yaw.param2, yaw.param3, yaw.param4) == (
+        270.0, 30.0, 0.0, 0.0)
     assert ap[wp_seq[3]].param1 == 8.0  # the hover's hold time
     assert cmds.count(mav.MAV_CMD_CONDITION_YAW) == 1
-    px4 = M.build_mission(d, autopilot="px4")
+    with pytest.raises(InvalidParameter) as e:  # PX4 cannot yaw at a chosen rate in a mission
+        M.build_mission(d, autopilot="px4")
+    assert e.value.field.endswith("yaw_rate_dps")
+    px4 = M.build_mission(slow, autopilot="px4")
     px4_wps = [it for it in px4 if it.command == mav.MAV_CMD_NAV_WAYPOINT]
-    assert px4_wps[3].param4 == 270.0 and px4_wps[3].param1 == 8.0
-    assert all(math.isnan(w.param4) for w in px4_wps[:3])
+    assert px4_wps[0].param4 == 270.0 and px4_wps[0].param1 == 8.0
+    # the flight model gets the same legs
+    plan = M.flight_plan(M.mission_spec(d))
+    assert [(leg.speed_mps, leg.hold_s) for leg in plan.legs] == [(3.0, 0.0), (3.0, 0.0), (5.0, 0.0), (5.0, 8.0)]
+    assert plan.legs[3].yaw.heading_deg == 270.0 and plan.legs[3].yaw.rate_dps == 30.0
 
 
 def test_speed_the_autopilot_does_not_fly_is_refused(doc):
@@ -255,8 +263,10 @@ def test_bad_documents_name_the_field(doc):
     with pytest.raises(InvalidParameter) as e:
         M.build_mission(broken)
     assert e.value.field == "plan.features.waypoint[2].geometry"
-    for prop, value in (("speed_mps", 0.0), ("speed_mps", float("nan")), ("hold_s", -1.0), ("yaw_rate_dps", 0.0)):
+    for prop, value in (("speed_mps", 0.0), ("speed_mps", float("nan")), ("hold_s", -1.0), ("yaw_rate_dps", -1.0),
+                        ("yaw_direction", 2)):
         broken = copy.deepcopy(doc)
+        waypoints(broken)[2]["properties"]["yaw_deg"] = 90.0
         waypoints(broken)[2]["properties"][prop] = value
         with pytest.raises(InvalidParameter) as e:
             M.build_mission(broken)

@@ -28,9 +28,9 @@ Why this layout (from the autopilots' sources and documentation):
 - Waypoints only where the path turns, never one per look: an autopilot slows down for
   every waypoint whatever the turn angle (ArduCopter's S-curves, PX4's acceptance
   radius), so a waypoint every 5 m triples the flight time (``../shared/flight-logs``).
-  :func:`mission_spec` drops waypoints that neither turn the path (``route.TURN_TOL_DEG``)
-  nor change the speed, hold or yaw, so an older plan with one waypoint per look flies
-  its straight runs as single legs.
+  :func:`mission_spec` drops waypoints that neither turn the path
+  nor change the speed, hold or yaw (``paths.TURN_TOL_DEG``), so an older plan with one
+  waypoint per look flies its straight runs as single legs.
 - The camera is triggered on a timer of dt from the start of the first leg; a look is
   every photo after that, so the mission never needs a waypoint per look.
   ArduPilot (4.5 and later) runs MAV_CMD_IMAGE_START_CAPTURE in missions (param1 0 =
@@ -49,9 +49,10 @@ Why this layout (from the autopilots' sources and documentation):
   PX4 MPC_YAW_MODE 0 with waypoint yaw NaN), which is what the flight model predicts and
   what the camera heading of a look along a leg is. A leg with an explicit yaw (a
   hover-and-yaw leg) gets MAV_CMD_CONDITION_YAW on ArduPilot (param1 heading, param2
-  rate deg/s or 0 for the default, param3 direction 0 = shortest, param4 0 = absolute)
-  and the waypoint's param4 on PX4 (which turns at MPC_YAWRAUTO_MAX; PX4 has no yaw rate
-  in missions).
+  rate deg/s or 0 for the default, param3 direction 0 shortest / 1 clockwise / -1
+  counter-clockwise, param4 0 = absolute) and the waypoint's param4 on PX4, which turns
+  the short way at MPC_YAWRAUTO_MAX (PX4 has no yaw rate or direction in missions, so
+  a PX4 mission with either is refused rather than flown differently from its plan).
 - PX4 only accepts DO_GIMBAL_MANAGER_PITCHYAW from a mission when the mission has taken
   gimbal control first: DO_GIMBAL_MANAGER_CONFIGURE with params -2, -2 (primary control
   to the mission's system/component) and -1, -1 (secondary unchanged).
@@ -79,7 +80,8 @@ import math
 from dataclasses import asdict, dataclass, replace
 
 from ..errors import InvalidParameter
-from .route import turns
+from .paths import turns
+from .trajectory import FlightPlan, Leg, YawCommand
 
 # MAVLink constants (common.xml); tests check them against pymavlink's dialect.
 MAV_FRAME_GLOBAL = 0
@@ -164,10 +166,12 @@ class MissionItem:
 class PlanWaypoint:
     """A mission waypoint of a plan. index 0 = the start (take-off point), 1..M the ends of
     the legs. speed_mps: ground speed of the leg that ends here (None: the plan's speed);
-    hold_s: hover time on arrival (s); yaw_deg: explicit compass heading held on this leg
-    and its hold (None: face the next waypoint); yaw_rate_dps: turn rate for yaw_deg
-    (None: the autopilot's default); heading_deg: the direction of the leg (compass);
-    t_s: planned arrival time after the start of the first leg (s)."""
+    hold_s: hover time on arrival (s); yaw: an explicit camera heading (CONDITION_YAW, from
+    the moment the leg starts, held through its hold; None: face the next waypoint), read
+    from the feature's ``yaw_deg`` (compass), ``yaw_rate_dps`` (0 = the autopilot's
+    default) and ``yaw_direction`` (0 shortest, 1 clockwise, -1 counter-clockwise);
+    heading_deg: the direction of the leg (compass); t_s: planned arrival time after the
+    start of the first leg (s)."""
 
     index: int
     lat: float
@@ -179,8 +183,7 @@ class PlanWaypoint:
     t_s: float
     speed_mps: float | None = None
     hold_s: float = 0.0
-    yaw_deg: float | None = None
-    yaw_rate_dps: float | None = None
+    yaw: YawCommand | None = None
 
 
 @dataclass(frozen=True)
@@ -246,10 +249,16 @@ def plan_waypoints(doc: dict) -> list[PlanWaypoint]:
         hold = _num(props.get("hold_s", 0.0), f"{where}.hold_s")
         if not 0 <= hold <= 3600:
             raise InvalidParameter(f"{where}.hold_s", f"must be in [0, 3600] s, got {hold}")
-        yaw = _opt_num(props.get("yaw_deg"), f"{where}.yaw_deg")
-        rate = _opt_num(props.get("yaw_rate_dps"), f"{where}.yaw_rate_dps")
-        if rate is not None and not 0 < rate <= 360:
-            raise InvalidParameter(f"{where}.yaw_rate_dps", f"must be in (0, 360] deg/s, got {rate}")
+        yaw_deg = _opt_num(props.get("yaw_deg"), f"{where}.yaw_deg")
+        yaw = None
+        if yaw_deg is not None:
+            rate = _num(props.get("yaw_rate_dps", 0.0), f"{where}.yaw_rate_dps")
+            if not 0 <= rate <= 360:
+                raise InvalidParameter(f"{where}.yaw_rate_dps", f"must be in [0, 360] deg/s (0 = default), got {rate}")
+            direction = props.get("yaw_direction", 0)
+            if direction not in (-1, 0, 1) or isinstance(direction, bool):
+                raise InvalidParameter(f"{where}.yaw_direction", f"must be -1, 0 or 1, got {direction!r}")
+            yaw = YawCommand(heading_deg=yaw_deg % 360.0, rate_dps=rate, direction=int(direction))
         wps[i] = PlanWaypoint(
             index=i, lat=lat, lon=lon,
             x_m=_num(props.get("x_m"), f"{where}.x_m"),
@@ -257,7 +266,7 @@ def plan_waypoints(doc: dict) -> list[PlanWaypoint]:
             heading_deg=_num(props.get("heading_deg"), f"{where}.heading_deg") % 360.0,
             altitude_m=_num(props.get("altitude_m"), f"{where}.altitude_m"),
             t_s=_num(props.get("t_s", 0.0), f"{where}.t_s"),
-            speed_mps=speed, hold_s=hold, yaw_deg=None if yaw is None else yaw % 360.0, yaw_rate_dps=rate,
+            speed_mps=speed, hold_s=hold, yaw=yaw,
         )
     if len(wps) < 2 or sorted(wps) != list(range(len(wps))):
         raise InvalidParameter("plan.features", "needs waypoint features with index 0 (start) and 1..M (legs), "
@@ -316,10 +325,10 @@ def simplify(waypoints: list[PlanWaypoint], speeds: list[float]) -> tuple[list[P
         last = k == len(waypoints) - 1
         prev = keep_w[-1]
         moved = math.hypot(w.x_m - prev.x_m, w.y_m - prev.y_m) >= 1e-6
-        does_something = w.hold_s > 0 or w.yaw_deg is not None
+        does_something = w.hold_s > 0 or w.yaw is not None
         if not last:
             nxt = waypoints[k + 1]
-            same_next = (speeds[k] == speeds[k - 1] and nxt.yaw_deg == w.yaw_deg)
+            same_next = speeds[k] == speeds[k - 1] and nxt.yaw is None
             if not does_something and same_next and (
                     not moved or not turns(prev.x_m, prev.y_m, w.x_m, w.y_m, nxt.x_m, nxt.y_m)):
                 continue
@@ -444,9 +453,15 @@ def build_mission(doc: dict, *, autopilot: str = "px4", rtl: bool = True, takeof
     for k, w in enumerate(wps[1:]):
         if k > 0 and spec.speeds[k] != spec.speeds[k - 1]:
             command_only(MAV_CMD_DO_CHANGE_SPEED, float(SPEED_TYPE_GROUNDSPEED), spec.speeds[k], -1.0, 0.0)
-        if autopilot == "ardupilot" and w.yaw_deg is not None:
-            command_only(MAV_CMD_CONDITION_YAW, w.yaw_deg, w.yaw_rate_dps or 0.0, 0.0, 0.0)
-        yaw_param = w.yaw_deg if (autopilot == "px4" and w.yaw_deg is not None) else NAN
+        if autopilot == "ardupilot" and w.yaw is not None:
+            command_only(MAV_CMD_CONDITION_YAW, w.yaw.heading_deg, w.yaw.rate_dps, float(w.yaw.direction), 0.0)
+        yaw_param = NAN
+        if autopilot == "px4" and w.yaw is not None:
+            if w.yaw.rate_dps or w.yaw.direction:
+                raise InvalidParameter(f"plan.features.waypoint[{w.index}].yaw_rate_dps",
+                                       "PX4 missions cannot set a yaw rate or direction (it turns the short way at "
+                                       "MPC_YAWRAUTO_MAX); plan this sortie for PX4 or fly it with ArduPilot")
+            yaw_param = w.yaw.heading_deg
         positional(MAV_CMD_NAV_WAYPOINT, w.hold_s, 0.0, 0.0, yaw_param, w, alt)
     if autopilot == "px4":
         command_only(MAV_CMD_DO_TRIGGER_CONTROL, 0.0, -1.0, -1.0, 0.0)
@@ -455,6 +470,13 @@ def build_mission(doc: dict, *, autopilot: str = "px4", rtl: bool = True, takeof
     if rtl:
         command_only(MAV_CMD_NAV_RETURN_TO_LAUNCH)
     return _items(rows)
+
+
+def flight_plan(spec: MissionSpec) -> FlightPlan:
+    """The flight model's input for the mission ``spec`` describes (local metres)."""
+    wps = spec.waypoints
+    legs = [Leg(w.x_m, w.y_m, v, w.hold_s, w.yaw) for w, v in zip(wps[1:], spec.speeds)]
+    return FlightPlan(wps[0].x_m, wps[0].y_m, spec.altitude_m, tuple(legs))
 
 
 def build_fence(doc: dict, *, spec: MissionSpec | None = None) -> list[MissionItem]:
