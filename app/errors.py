@@ -16,6 +16,11 @@ from fastapi import Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
+from sqlalchemy.exc import SQLAlchemyError
+
+from . import dbfaults
+from .db import DatabaseBusy
+from .dbguard import DatabaseFault
 from .schemas import CUSTOM_TAG, PRESET_TAG
 
 log = logging.getLogger(__name__)
@@ -36,17 +41,34 @@ def error(loc: tuple | list, msg: str, type_: str = "value_error", input_: Any =
     return e
 
 
-def _json_safe(v: Any) -> Any:
-    """Make an error entry JSON-serialisable (NaN/inf inputs, exception objects in ctx)."""
+#: how deep an echoed ``input`` is copied into an error entry (deeper parts are elided)
+_ECHO_DEPTH = 8
+
+
+def _text(s: str) -> str:
+    """A string that can be sent as UTF-8: lone surrogates are written as their escape."""
+    try:
+        s.encode("utf-8")
+        return s
+    except UnicodeEncodeError:
+        return s.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
+def _json_safe(v: Any, depth: int = 0) -> Any:
+    """Make an error entry JSON-serialisable (NaN/inf inputs, unencodable text, exception objects in ctx)."""
     if isinstance(v, float):
         return v if math.isfinite(v) else ("NaN" if math.isnan(v) else ("Infinity" if v > 0 else "-Infinity"))
-    if isinstance(v, (str, int, bool)) or v is None:
+    if isinstance(v, str):
+        return _text(v)
+    if isinstance(v, (int, bool)) or v is None:
         return v
+    if depth >= _ECHO_DEPTH:
+        return "..."
     if isinstance(v, dict):
-        return {str(k): _json_safe(x) for k, x in v.items()}
+        return {_text(str(k)): _json_safe(x, depth + 1) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_json_safe(x) for x in v]
-    return str(v)
+        return [_json_safe(x, depth + 1) for x in v]
+    return _text(str(v))
 
 
 def _strip_tag(loc) -> list:
@@ -86,10 +108,37 @@ async def request_invalid_handler(request: Request, exc: RequestInvalid) -> JSON
 
 
 async def unhandled_handler(request: Request, exc: Exception) -> JSONResponse:
-    """Any unexpected error: log it with an id, tell the client only the id."""
+    """Any unexpected error: log it with an id, tell the client only the id.
+
+    ``Connection: close``: the server drops the connection after an unhandled error, and says so.
+    """
     error_id = uuid.uuid4().hex[:12]
     log.error("unhandled error %s on %s %s", error_id, request.method, request.url.path, exc_info=exc)
-    return JSONResponse(status_code=500, content={"detail": "internal server error", "error_id": error_id})
+    return JSONResponse(status_code=500, content={"detail": "internal server error", "error_id": error_id},
+                        headers={"Connection": "close"})
+
+
+def _unavailable(detail: str, fault: str, retry_after_s: int) -> JSONResponse:
+    return JSONResponse(status_code=503, content={"detail": detail, "fault": fault},
+                        headers={"Retry-After": str(retry_after_s)})
+
+
+async def database_busy_handler(request: Request, exc: DatabaseBusy) -> JSONResponse:
+    return _unavailable(str(exc), "busy", 1)
+
+
+async def database_fault_handler(request: Request, exc: DatabaseFault) -> JSONResponse:
+    log.error("database fault on %s %s: %s", request.method, request.url.path, exc.message)
+    return _unavailable(f"database unavailable: {exc.message}", exc.kind, 5)
+
+
+async def database_error_handler(request: Request, exc: SQLAlchemyError) -> JSONResponse:
+    """A database fault (read-only, disk full, locked, gone...) is a 503 naming it; anything else a 500."""
+    fault = dbfaults.fault_of(exc)
+    if fault is None:
+        return await unhandled_handler(request, exc)
+    log.error("database fault on %s %s: %s", request.method, request.url.path, dbfaults.describe(exc))
+    return _unavailable(f"database unavailable: {dbfaults.describe(exc)}", fault, 5)
 
 
 class BodySizeLimit:

@@ -9,12 +9,18 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
+from sqlalchemy.exc import SQLAlchemyError
 from starlette.concurrency import run_in_threadpool
 
 from . import errors
-from .db import make_engine, make_sessionmaker, migrate
+from .bodycheck import JsonBodyCheck
+from .db import Database, DatabaseBusy, make_engine, migrate, sqlite_path
+from .dbguard import DatabaseFault, SqliteFileGuard
+from .health import PROBE_BUSY_TIMEOUT_S
+from .openapi import advertise_security
+from .options import AllowedMethods
 from .routes import plans, system
-from .settings import Settings, get_settings
+from .settings import ConfigurationError, Settings, get_settings
 
 DESCRIPTION = """Search-and-rescue UAV path planning (Polar-coordinate Differential Evolution).
 
@@ -37,14 +43,30 @@ def _mission_router():
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
+    """The API for ``settings``; raises :class:`~app.settings.ConfigurationError` for an unsafe configuration."""
     settings = settings or get_settings()
-    engine = make_engine(settings.database_url, busy_timeout_s=settings.sqlite_busy_timeout_s)
+    settings.check_read_protection()
+    url = settings.database_url
+    engine = make_engine(url, busy_timeout_s=settings.sqlite_busy_timeout_s, pool_size=settings.db_pool_size)
+    path = sqlite_path(url)
+    guard = SqliteFileGuard(path, settings.sqlite_busy_timeout_s) if path else None
+    database = Database(engine, slots=settings.db_pool_size, wait_s=settings.db_wait_s,
+                        before=guard.check if guard else None)
+    # /healthz has its own connections: it answers while the API is busy, and sees the file as it is now
+    health_db = Database(make_engine(url, busy_timeout_s=min(settings.sqlite_busy_timeout_s, PROBE_BUSY_TIMEOUT_S),
+                                     pool_size=2, pool_timeout_s=PROBE_BUSY_TIMEOUT_S, fresh_connections=bool(path)),
+                         slots=2, wait_s=PROBE_BUSY_TIMEOUT_S)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         await run_in_threadpool(migrate, engine)
+        if guard:
+            await run_in_threadpool(guard.start)
         yield
-        engine.dispose()
+        database.dispose()
+        health_db.dispose()
+        if guard:
+            guard.close()
 
     from importlib import metadata
 
@@ -56,13 +78,24 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                   lifespan=lifespan)
     app.state.settings = settings
     app.state.engine = engine
-    app.state.sessionmaker = make_sessionmaker(engine)
-    app.dependency_overrides[get_settings] = lambda: settings
+    app.state.database, app.state.health_db, app.state.guard, app.state.sqlite_path = database, health_db, guard, path
+    app.state.sessionmaker = database.sessionmaker
+
+    async def _settings() -> Settings:  # async: resolving it costs no thread
+        return settings
+
+    app.dependency_overrides[get_settings] = _settings
 
     app.add_exception_handler(RequestValidationError, errors.request_validation_handler)
     app.add_exception_handler(errors.RequestInvalid, errors.request_invalid_handler)
+    app.add_exception_handler(DatabaseBusy, errors.database_busy_handler)
+    app.add_exception_handler(DatabaseFault, errors.database_fault_handler)
+    app.add_exception_handler(SQLAlchemyError, errors.database_error_handler)
     app.add_exception_handler(Exception, errors.unhandled_handler)
+    app.add_middleware(JsonBodyCheck)
     app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(AllowedMethods, router_app=app)
+    advertise_security(app, settings)
 
     app.include_router(system.router)
     app.include_router(plans.router)
@@ -74,6 +107,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
 def __getattr__(name: str):
     if name == "app":  # `uvicorn app.main:app`: built from the environment's settings on first access
-        globals()["app"] = create_app()
+        try:
+            globals()["app"] = create_app()
+        except ConfigurationError as exc:
+            raise SystemExit(f"pde-search API: {exc}") from None
         return globals()["app"]
     raise AttributeError(name)

@@ -12,11 +12,16 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag
 
 from pde_search.model.problem import MAX_LOOKS
+from pde_search.presets import PRESETS
 
 MAX_SIDE_M = 100_000.0
 MAX_POPULATION = 10_000
 MAX_ITERATIONS = 10_000
 MAX_SEED = 2**63 - 1
+#: largest GET /plans offset: a database's 64-bit signed integer
+MAX_OFFSET = 2**63 - 1
+#: the preset names (GET /scenarios), listed in the request schema as an enum
+ScenarioName = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
 
 
 class RequestModel(BaseModel):
@@ -99,8 +104,8 @@ class PresetPlanRequest(RequestModel):
     """One of the paper's scenarios ("1".."6") or its field experiment ("experiment")."""
 
     name: str | None = Field(None, max_length=200)
-    scenario: Annotated[str, BeforeValidator(_scenario_name)] = Field(
-        min_length=1, max_length=32, description="preset name, see GET /scenarios")
+    scenario: Annotated[ScenarioName, BeforeValidator(_scenario_name)] = Field(
+        description="preset name, see GET /scenarios")
     sigma_fraction: float | None = Field(None, gt=0, le=10, description="belief sigma as a fraction of the "
                                          "map side (preset default if omitted)")
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
@@ -202,15 +207,26 @@ class PlanList(BaseModel):
 
 
 class WorkerView(BaseModel):
-    id: str
+    id: str | None = Field(None, description="host:pid:tag; with protected reads, only shown with the token")
     state: str
-    plan_id: str | None
+    plan_id: str | None = Field(None, description="the plan it runs; with protected reads, only with the token")
     threads: int
     heartbeat_age_s: float
 
 
+class HealthFault(BaseModel):
+    fault: Literal["read_only", "disk_full", "busy", "io_error", "cannot_open", "no_schema", "replaced",
+                   "unreachable", "corrupt", "pool_timeout", "error"]
+    detail: str
+
+
 class Health(BaseModel):
-    status: Literal["ok", "degraded"]
-    database: str
+    status: Literal["ok", "degraded", "unavailable"] = Field(
+        description="ok (200); degraded (503): no live worker; unavailable (503): a database fault")
+    database: str = Field(description='"ok", or the faults')
+    faults: list[HealthFault] = []
     workers: list[WorkerView]
     queue: dict[str, int]
+    load: dict[str, int] | None = Field(None, description="database slots of the API: slots, running, waiting")
+    note: str | None = Field(None, description="the last database recovery (a deleted or replaced file restored)")
+    detail: str | None = None

@@ -17,7 +17,7 @@ from pydantic import ValidationError
 from sqlalchemy.engine import make_url
 
 from .db import database_label, make_engine, migrate, sqlite_path
-from .settings import Settings, settings_error
+from .settings import ConfigurationError, Settings, settings_error
 
 log = logging.getLogger("pde_search.serve")
 
@@ -40,6 +40,11 @@ def serve(host: str | None = None, port: int | None = None, workers: int | None 
         settings = Settings(**overrides)
     except ValidationError as exc:
         print(f"pde-search serve: {settings_error(exc)}", file=sys.stderr)
+        return 2
+    try:
+        settings.check_read_protection()
+    except ConfigurationError as exc:
+        print(f"pde-search serve: {exc}", file=sys.stderr)
         return 2
     settings.database_url = _absolute_url(settings.database_url)
     logging.basicConfig(level=settings.log_level.upper(), stream=sys.stderr,

@@ -5,8 +5,10 @@ e.g. ``PDE_API_TOKEN``, ``PDE_PORT``, ``PDE_WORKER_PROCESSES``.
 """
 from __future__ import annotations
 
+import ipaddress
 import os
 from functools import lru_cache
+from typing import Literal
 
 from pydantic import AliasChoices, Field, SecretStr, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -33,12 +35,21 @@ class Settings(BaseSettings):
         "PostgreSQL: postgresql+psycopg://user@host:5432/db",
     )
     sqlite_busy_timeout_s: float = Field(30.0, gt=0, description="SQLite busy timeout (s)")
+    db_pool_size: int = Field(8, ge=1, le=1000, description="database connections the API keeps open; also how "
+                              "many pieces of database work run at once (the rest wait without a thread)")
+    db_wait_s: float = Field(10.0, gt=0, description="how long a request waits for a database slot before it "
+                             "gets 503 (server busy)")
+    min_free_disk_mb: float = Field(64.0, ge=0, description="/healthz reports 503 (disk full) when the SQLite "
+                                    "database's file system has less free space than this (MiB)")
 
     # --- API
     host: str = Field("127.0.0.1", description="bind address of `pde-search serve`")
     port: int = Field(8000, ge=0, le=65535)
     api_token: SecretStr = Field(SecretStr(""), description="when set, creating/cancelling/uploading "
-                                 "needs `Authorization: Bearer <token>`")
+                                 "needs `Authorization: Bearer <token>` (and reading, see protect_reads)")
+    protect_reads: Literal["auto", "on", "off"] = Field(
+        "auto", description="reads (plans, GeoJSON, mission files, plan lists) need the token too: on, off, or "
+        "auto = on whenever the server binds to anything but loopback (PDE_HOST); /healthz stays open")
     max_body_bytes: int = Field(64 * 1024, ge=1, description="largest accepted request body (bytes) -> 413")
     compute_budget: float = Field(
         2.0e10, gt=0,
@@ -79,6 +90,30 @@ class Settings(BaseSettings):
     def token(self) -> str:
         return self.api_token.get_secret_value()
 
+    @property
+    def loopback_only(self) -> bool:
+        """Whether ``host`` is a loopback address (only this machine can connect)."""
+        if self.host.strip().lower() == "localhost":
+            return True
+        try:
+            return ipaddress.ip_address(self.host.strip().strip("[]")).is_loopback
+        except ValueError:  # a host name other than localhost, or "" (every interface)
+            return False
+
+    @property
+    def reads_protected(self) -> bool:
+        """Whether every read route needs the token (PDE_PROTECT_READS, auto: unless bound to loopback)."""
+        return self.protect_reads == "on" or (self.protect_reads == "auto" and not self.loopback_only)
+
+    def check_read_protection(self) -> None:
+        """Refuse a configuration that would serve protected reads without a token to check them against."""
+        if self.reads_protected and not self.token:
+            why = ("PDE_PROTECT_READS=on" if self.protect_reads == "on" else
+                   f"the server binds to {self.host!r}, not loopback (PDE_PROTECT_READS=auto)")
+            raise ConfigurationError(
+                f"reads must be protected ({why}) but PDE_API_TOKEN is not set: set PDE_API_TOKEN to a secret, "
+                "or PDE_PROTECT_READS=off to let anyone who can reach the server read every plan")
+
     def vehicle_map(self) -> dict[str, str]:
         """``PDE_VEHICLES`` parsed: ``{"solo": "udpout:192.168.1.10:14550", ...}``.
 
@@ -96,6 +131,10 @@ class Settings(BaseSettings):
                 raise ValueError(f"PDE_VEHICLES entry {entry!r} must look like name=connection")
             out[name] = conn
         return out
+
+
+class ConfigurationError(ValueError):
+    """Settings that parse but cannot be served safely (a clear message, no traceback)."""
 
 
 def settings_error(exc) -> str:

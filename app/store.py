@@ -1,13 +1,14 @@
 """Plans, uploads and workers as the API sees them (no HTTP here; routes stay thin)."""
 from __future__ import annotations
 
+import re
 import uuid
 from datetime import timedelta
 
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
-from .models import (CANCELLED, FINISHED, QUEUED, RUNNING, SUCCEEDED, AttemptRow, PlanRow, UploadRow, WorkerRow,
+from .models import (CANCELLED, FAILED, FINISHED, QUEUED, RUNNING, SUCCEEDED, AttemptRow, PlanRow, UploadRow, WorkerRow,
                      utcnow)
 from .planning import JobSpec
 
@@ -20,6 +21,12 @@ class PlanNotFound(LookupError):
         self.plan_id = plan_id
 
 
+class PlanFinished(Exception):
+    def __init__(self, plan_id: str, status: str):
+        super().__init__(f"plan {plan_id} already {status}; nothing to cancel")
+        self.plan_id, self.status = plan_id, status
+
+
 class PlanNotFinished(Exception):
     def __init__(self, plan_id: str, status: str):
         what = "has no result yet" if status not in FINISHED else "has no result"
@@ -29,6 +36,16 @@ class PlanNotFinished(Exception):
 
 def new_plan_id() -> str:
     return uuid.uuid4().hex
+
+
+_PLAN_ID = re.compile(r"[0-9a-f]{32}")
+
+
+def _check_id(plan_id: str) -> None:
+    """Only ids of the form :func:`new_plan_id` makes can exist: anything else is not looked up at all
+    (no NUL bytes or megabyte strings sent to the database)."""
+    if not _PLAN_ID.fullmatch(plan_id):
+        raise PlanNotFound(plan_id if len(plan_id) <= 64 else plan_id[:64] + "...")
 
 
 def create_plan(db: Session, spec: JobSpec, *, max_attempts: int) -> PlanRow:
@@ -45,6 +62,7 @@ def create_plan(db: Session, spec: JobSpec, *, max_attempts: int) -> PlanRow:
 
 
 def get_plan(db: Session, plan_id: str) -> PlanRow:
+    _check_id(plan_id)
     row = db.get(PlanRow, plan_id)
     if row is None:
         raise PlanNotFound(plan_id)
@@ -61,8 +79,13 @@ def list_plans(db: Session, *, status: str | None, limit: int, offset: int) -> t
 
 
 def cancel_plan(db: Session, plan_id: str) -> PlanRow:
-    """A queued plan is cancelled at once; a running one is flagged and its worker stops it."""
-    get_plan(db, plan_id)
+    """A queued plan is cancelled at once; a running one is flagged and its worker stops it.
+
+    Raises :class:`PlanFinished` for a plan that already succeeded or failed.
+    """
+    before = get_plan(db, plan_id).status
+    if before in (SUCCEEDED, FAILED):
+        raise PlanFinished(plan_id, before)
     now = utcnow()
     done = db.execute(
         update(plans).where(plans.c.id == plan_id, plans.c.status == QUEUED)
@@ -78,6 +101,7 @@ def cancel_plan(db: Session, plan_id: str) -> PlanRow:
 
 def finished_geojson(db: Session, plan_id: str) -> str:
     """The stored GeoJSON text of a succeeded plan."""
+    _check_id(plan_id)
     row = db.execute(select(PlanRow.status, PlanRow.result_geojson).where(PlanRow.id == plan_id)).first()
     if row is None:
         raise PlanNotFound(plan_id)
@@ -147,3 +171,20 @@ def plan_view(db: Session, row: PlanRow, root: str = "") -> dict:
                       "outcome": a.outcome, "error": a.error} for a in attempts_of(db, row.id)],
     )
     return view
+
+
+# ------------------------------------------------------- one call per request
+def plan_view_of(db: Session, plan_id: str, root: str = "") -> dict:
+    """GET /plans/{id}: the view of one plan (raises PlanNotFound)."""
+    return plan_view(db, get_plan(db, plan_id), root)
+
+
+def plan_list_view(db: Session, *, status: str | None, limit: int, offset: int, root: str = "") -> dict:
+    """GET /plans: one page of plan summaries, newest first."""
+    rows, total = list_plans(db, status=status, limit=limit, offset=offset)
+    return {"items": [plan_summary(r, root) for r in rows], "total": total, "limit": limit, "offset": offset}
+
+
+def cancel_view(db: Session, plan_id: str, root: str = "") -> dict:
+    """POST /plans/{id}/cancel: cancel, then the plan's view (raises PlanNotFound, PlanFinished)."""
+    return plan_view(db, cancel_plan(db, plan_id), root)

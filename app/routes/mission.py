@@ -23,7 +23,6 @@ from typing import Literal
 from fastapi import APIRouter, Depends, HTTPException, Query
 from fastapi.responses import JSONResponse, Response
 from pydantic import Field
-from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
 from pde_search.errors import InvalidParameter
@@ -32,7 +31,8 @@ from pde_search.flight.mavlink_upload import MissionRejected, VehicleNotRespondi
 from pde_search.flight.mission import build_mission
 
 from .. import store
-from ..deps import get_db, get_finished_plan_geojson, require_token
+from ..db import Database
+from ..deps import get_database, get_finished_plan_geojson, require_read_token, require_token
 from ..errors import RequestInvalid, error
 from ..schemas import RequestModel
 from ..settings import Settings, get_settings
@@ -80,30 +80,34 @@ def _file(doc: dict, plan_id: str, fmt: str, stem: str, options: dict) -> Respon
                     headers={"Content-Disposition": f'attachment; filename="{_filename(plan_id, stem, fmt)}"'})
 
 
+_read = [Depends(require_read_token)]
 _FILE_RESPONSES = {404: {"description": "no such plan"}, 409: {"description": "the plan has not succeeded (yet)"},
                    422: {"description": "bad query parameter"}}
 
 
 @router.get("/plans/{plan_id}/mission.plan", response_class=Response, summary="QGroundControl mission (.plan)",
+            dependencies=_read,
             responses={200: {"content": {"application/json": {}}}, **_FILE_RESPONSES})
 def get_qgc_plan(plan_id: str, doc: dict = Depends(get_finished_plan_geojson), options=Depends(mission_options)):
     return _file(doc, plan_id, "plan", "mission", options)
 
 
 @router.get("/plans/{plan_id}/mission.waypoints", response_class=Response,
-            summary="Mission Planner mission (.waypoints, QGC WPL 110)",
+            summary="Mission Planner mission (.waypoints, QGC WPL 110)", dependencies=_read,
             responses={200: {"content": {"text/plain": {}}}, **_FILE_RESPONSES})
 def get_waypoints(plan_id: str, doc: dict = Depends(get_finished_plan_geojson), options=Depends(mission_options)):
     return _file(doc, plan_id, "waypoints", "mission", options)
 
 
 @router.get("/plans/{plan_id}/path.gpx", response_class=Response, summary="The path as GPX 1.1",
+            dependencies=_read,
             responses={200: {"content": {"application/gpx+xml": {}}}, **_FILE_RESPONSES})
 def get_gpx(plan_id: str, doc: dict = Depends(get_finished_plan_geojson), options=Depends(mission_options)):
     return _file(doc, plan_id, "gpx", "path", options)
 
 
 @router.get("/plans/{plan_id}/path.kml", response_class=Response, summary="The path, looks and footprints as KML",
+            dependencies=_read,
             responses={200: {"content": {"application/vnd.google-earth.kml+xml": {}}}, **_FILE_RESPONSES})
 def get_kml(plan_id: str, doc: dict = Depends(get_finished_plan_geojson), options=Depends(mission_options)):
     return _file(doc, plan_id, "kml", "path", options)
@@ -141,7 +145,7 @@ def _release(vehicle: str) -> None:
                                                       "connection could not be opened"},
                         504: {"description": "the vehicle did not answer before the deadline"}})
 async def upload(plan_id: str, body: UploadRequest, doc: dict = Depends(get_finished_plan_geojson),
-                 db: Session = Depends(get_db), settings: Settings = Depends(get_settings)):
+                 database: Database = Depends(get_database), settings: Settings = Depends(get_settings)):
     try:
         vehicles = settings.vehicle_map()
     except ValueError as exc:
@@ -174,8 +178,8 @@ async def upload(plan_id: str, body: UploadRequest, doc: dict = Depends(get_fini
     finally:
         _release(body.vehicle)
 
-    await run_in_threadpool(store.record_upload, db, plan_id, vehicle=body.vehicle, autopilot=body.autopilot,
-                            items=len(items), result=result, detail=detail)
+    await database.run(store.record_upload, plan_id, vehicle=body.vehicle, autopilot=body.autopilot,
+                       items=len(items), result=result, detail=detail)
     if status != 200:
         return JSONResponse(status_code=status, content={"detail": detail, "result": result, **extra})
     return {"plan_id": plan_id, "vehicle": body.vehicle, "autopilot": body.autopilot, "result": result,

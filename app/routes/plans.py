@@ -4,15 +4,17 @@ from __future__ import annotations
 from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
-from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
 from .. import planning, store
-from ..deps import get_db, get_finished_plan_geojson_text, get_plan_row, require_token
-from ..models import FINISHED, SUCCEEDED
-from ..schemas import PlanCreated, PlanList, PlanRequest, PlanView
+from ..db import Database
+from ..deps import get_database, get_finished_plan_geojson_text, plan_not_found, require_read_token, require_token
+from ..models import FINISHED
+from ..schemas import MAX_OFFSET, PlanCreated, PlanList, PlanRequest, PlanView
 from ..settings import Settings, get_settings
 
 router = APIRouter(tags=["plans"])
+_read = [Depends(require_read_token)]
 
 Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 
@@ -22,52 +24,55 @@ def _root(request: Request) -> str:
 
 
 @router.post("/plans", status_code=202, response_model=PlanCreated, dependencies=[Depends(require_token)],
-             summary="Queue a plan", responses={401: {}, 403: {}, 413: {}, 422: {}})
-def create_plan(body: PlanRequest, request: Request, response: Response, db: Session = Depends(get_db),
-                settings: Settings = Depends(get_settings)):
+             summary="Queue a plan", responses={401: {}, 403: {}, 413: {}, 422: {}, 503: {}})
+async def create_plan(body: PlanRequest, request: Request, response: Response,
+                      database: Database = Depends(get_database), settings: Settings = Depends(get_settings)):
     """Validate the request, queue it, and return its id. A worker process runs it."""
-    spec = planning.build_job(body, settings)
-    row = store.create_plan(db, spec, max_attempts=settings.max_attempts)
+    spec = await run_in_threadpool(planning.build_job, body, settings)
+    if await request.is_disconnected():  # the client gave up while it waited: queue nothing it never hears of
+        raise HTTPException(499, "client disconnected before the plan was queued")
+    row = await database.run(store.create_plan, spec, max_attempts=settings.max_attempts)
     links = store.links(row.id, _root(request))
     response.headers["Location"] = links["self"]
     return {"id": row.id, "status": row.status, "links": links}
 
 
-@router.get("/plans", response_model=PlanList, summary="List plans, newest first")
-def list_plans(request: Request, status: Status | None = Query(None, description="only plans in this state"),
-               limit: int = Query(50, ge=1, le=500), offset: int = Query(0, ge=0), db: Session = Depends(get_db)):
-    rows, total = store.list_plans(db, status=status, limit=limit, offset=offset)
-    return {"items": [store.plan_summary(r, _root(request)) for r in rows], "total": total, "limit": limit,
-            "offset": offset}
+@router.get("/plans", response_model=PlanList, summary="List plans, newest first", dependencies=_read)
+async def list_plans(request: Request, status: Status | None = Query(None, description="only plans in this state"),
+                     limit: int = Query(50, ge=1, le=500), offset: int = Query(0, ge=0, le=MAX_OFFSET),
+                     database: Database = Depends(get_database)):
+    return await database.run(store.plan_list_view, status=status, limit=limit, offset=offset, root=_root(request))
 
 
 # declared before /plans/{plan_id}: a plan id never contains a dot
-@router.get("/plans/{plan_id}.geojson", response_class=Response, summary="The plan's GeoJSON",
+@router.get("/plans/{plan_id}.geojson", response_class=Response, summary="The plan's GeoJSON", dependencies=_read,
             responses={200: {"content": {"application/geo+json": {}},
                              "description": "RFC 7946 FeatureCollection written by pde_search.geojson"},
                        404: {}, 409: {"description": "the plan has not succeeded (yet)"}})
-def get_geojson(text: str = Depends(get_finished_plan_geojson_text)):
+async def get_geojson(text: str = Depends(get_finished_plan_geojson_text)):
     return Response(content=text, media_type="application/geo+json")
 
 
 @router.get("/plans/{plan_id}", response_model=PlanView, summary="A plan: status, progress, result",
-            responses={404: {}})
-def get_plan(request: Request, row=Depends(get_plan_row), db: Session = Depends(get_db)):
-    return store.plan_view(db, row, _root(request))
+            responses={404: {}}, dependencies=_read)
+async def get_plan(plan_id: str, request: Request, database: Database = Depends(get_database)):
+    try:
+        return await database.run(store.plan_view_of, plan_id, _root(request))
+    except store.PlanNotFound as exc:
+        raise plan_not_found(exc) from None
 
 
 @router.post("/plans/{plan_id}/cancel", response_model=PlanView, dependencies=[Depends(require_token)],
              summary="Cancel a plan", responses={202: {"description": "running: its worker stops it within one "
                                                          "iteration"}, 404: {}, 409: {}, 401: {}, 403: {}})
-def cancel_plan(plan_id: str, request: Request, response: Response, db: Session = Depends(get_db)):
+async def cancel_plan(plan_id: str, request: Request, response: Response, database: Database = Depends(get_database)):
     """A queued plan is cancelled at once (200); a running one is flagged (202) and stops within an iteration."""
     try:
-        before = store.get_plan(db, plan_id).status
-        if before in (SUCCEEDED, "failed"):
-            raise HTTPException(409, f"plan {plan_id} already {before}; nothing to cancel")
-        row = store.cancel_plan(db, plan_id)
+        view = await database.run(store.cancel_view, plan_id, _root(request))
     except store.PlanNotFound as exc:
-        raise HTTPException(404, str(exc)) from None
-    if row.status not in FINISHED:
+        raise plan_not_found(exc) from None
+    except store.PlanFinished as exc:
+        raise HTTPException(409, str(exc)) from None
+    if view["status"] not in FINISHED:
         response.status_code = 202
-    return store.plan_view(db, row, _root(request))
+    return view

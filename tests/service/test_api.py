@@ -5,9 +5,9 @@ import math
 
 import pytest
 from fastapi import APIRouter, Depends
-from sqlalchemy.orm import Session
 
 from app import deps, store
+from app.db import Database
 from app.main import create_app
 from app.settings import Settings, get_settings
 from pde_search.geo import LocalFrame
@@ -170,9 +170,10 @@ def test_shared_dependencies(sqlite_url):
     router = APIRouter()
 
     @router.post("/t/{plan_id}", dependencies=[Depends(deps.require_token)])
-    def t(doc: dict = Depends(deps.get_finished_plan_geojson), s: Settings = Depends(get_settings),
-          db: Session = Depends(deps.get_db)):
-        return {"kind": doc["type"], "vehicles": s.vehicle_map()}
+    async def t(plan_id: str, doc: dict = Depends(deps.get_finished_plan_geojson),
+                s: Settings = Depends(get_settings), database: Database = Depends(deps.get_database)):
+        status = await database.run(lambda db: store.get_plan(db, plan_id).status)
+        return {"kind": doc["type"], "vehicles": s.vehicle_map(), "status": status}
 
     app.include_router(router)
     auth = {"Authorization": "Bearer tok"}
@@ -188,7 +189,7 @@ def test_shared_dependencies(sqlite_url):
             db.commit()
         r = c.post(f"/t/{pid}", headers=auth)
         assert r.status_code == 200
-        assert r.json() == {"kind": "FeatureCollection",
+        assert r.json() == {"kind": "FeatureCollection", "status": "succeeded",
                             "vehicles": {"solo": "udpout:192.168.1.10:14550", "sitl": "udpin:127.0.0.1:14551"}}
         assert c.get(f"/plans/{pid}.geojson").text == '{"type": "FeatureCollection", "features": []}'
         assert c.get(f"/plans/{pid}.geojson").headers["content-type"] == "application/geo+json"
