@@ -7,12 +7,38 @@ grows with the side of the map, not with its area.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .problem import Problem
+from ..errors import InvalidParameter
+
+if TYPE_CHECKING:  # (problem.py checks the belief: no import cycle at run time)
+    from .problem import Problem
 
 _SQRT2 = math.sqrt(2.0)
+#: least probability mass of the untruncated Gaussian inside the area, per axis: below it the cell
+#: masses, differences of CDF values, lose more than 1e-10 of their relative precision to rounding
+MIN_AXIS_MASS = 1e-6
+
+
+def axis_mass_inside(extent_m: float, mu: float, sigma: float) -> float:
+    """P(0 <= X <= extent) for X ~ N(mu, sigma^2), computed as :func:`axis_masses` normalises."""
+    z0, z1 = (0.0 - mu) / (sigma * _SQRT2), (extent_m - mu) / (sigma * _SQRT2)
+    if extent_m <= mu:
+        return 0.5 * math.erfc(-z1) - 0.5 * math.erfc(-z0)
+    return 0.5 * math.erfc(z0) - 0.5 * math.erfc(z1)
+
+
+def check_belief(width_m: float, height_m: float, mu0_xy, sigma_m: float) -> None:
+    """Raise :class:`InvalidParameter` (``sigma_m``) when the truncated belief cannot be computed to precision."""
+    for axis, extent, mu in (("x", width_m, mu0_xy[0]), ("y", height_m, mu0_xy[1])):
+        mass = axis_mass_inside(extent, mu, sigma_m)
+        if not mass >= MIN_AXIS_MASS:
+            raise InvalidParameter(
+                "sigma_m", f"{sigma_m:g} m is so wide for a {extent:g} m side that only {mass:.3g} of the belief's "
+                           f"mass along {axis} lies inside the search area (at least {MIN_AXIS_MASS:g} is needed to "
+                           "compute the cell masses to precision): the belief has no mass inside the search area")
 
 
 def axis_masses(n_cells: int, cell_m: float, extent_m: float, mu: float, sigma: float) -> np.ndarray:
@@ -29,8 +55,8 @@ def axis_masses(n_cells: int, cell_m: float, extent_m: float, mu: float, sigma: 
     upper = np.array([0.5 * math.erfc(v) for v in z])  # P(X > e), accurate for e > mu
     masses = np.where(edges[1:] <= mu, lower[1:] - lower[:-1], upper[:-1] - upper[1:])
     total = lower[-1] - lower[0] if edges[-1] <= mu else (upper[0] - upper[-1])
-    if total <= 0:
-        raise ValueError("belief has no mass inside the search area")
+    if not total > 0:
+        raise InvalidParameter("sigma_m", "belief has no mass inside the search area")
     # cells straddling mu: exact either way; use 1 - both tails
     straddle = (edges[:-1] < mu) & (edges[1:] > mu)
     masses = np.where(straddle, 1.0 - lower[:-1] - upper[1:], masses)

@@ -74,7 +74,12 @@ class FootprintShape:
 
 
 def footprint_shape(camera: Camera, altitude_m: float) -> FootprintShape:
-    """Eqs. 2-4 of the paper for altitude h (m)."""
+    """Eqs. 2-4 of the paper for altitude h (m).
+
+    Raises :class:`InvalidParameter` when the inputs, although each in range, give no
+    footprint: a view angle so narrow (or an altitude so low) that in floating point the
+    footprint has no width, no depth or no area.
+    """
     if not math.isfinite(altitude_m) or altitude_m <= 0.0:
         raise InvalidParameter("altitude_m", f"must be a positive number of metres, got {altitude_m}")
     camera.validate()
@@ -82,15 +87,26 @@ def footprint_shape(camera: Camera, altitude_m: float) -> FootprintShape:
     a = math.radians(camera.hfov_deg)
     b = math.radians(camera.vfov_deg)
     phi = math.radians(camera.tilt_deg)
+    if not math.tan(a / 2) > 0.0:
+        raise InvalidParameter("camera.hfov_deg", f"{camera.hfov_deg} degrees is too narrow to compute a footprint "
+                                                  "(its tangent is 0 in floating point)")
+    if not math.tan(phi + b / 2) - math.tan(phi - b / 2) > 0.0:
+        raise InvalidParameter("camera.vfov_deg", f"{camera.vfov_deg} degrees is too narrow to compute a footprint "
+                                                  "(the near and far edges coincide in floating point)")
     d1 = h * math.tan(phi - b / 2)
     d2 = h * math.tan(phi + b / 2)
     w1 = 2 * h * math.tan(a / 2) / math.cos(phi - b / 2)
     w2 = 2 * h * math.tan(a / 2) / math.cos(phi + b / 2)
     delta1 = math.atan2(w1, 2 * d1)
     delta2 = math.atan2(w2, 2 * d2)
-    r1 = w1 / (2 * math.sin(delta1))
-    r2 = w2 / (2 * math.sin(delta2))
     area = (w1 + w2) * (d2 - d1) / 2
+    sines = (math.sin(delta1), math.sin(delta2))
+    if not (w1 > 0 and d2 > d1 and area > 0 and min(sines) > 0 and math.isfinite(area) and math.isfinite(w2)):
+        raise InvalidParameter("altitude_m", f"{altitude_m} m is too low for this camera: the footprint "
+                                             f"({w1:.3g} m near edge, {d2 - d1:.3g} m deep, {area:.3g} m^2) has no "
+                                             "extent in floating point")
+    r1 = w1 / (2 * sines[0])
+    r2 = w2 / (2 * sines[1])
     return FootprintShape(d1, d2, w1, w2, delta1, delta2, r1, r2, area)
 
 
@@ -105,7 +121,12 @@ def footprint_polygon(shape: FootprintShape, x: float, y: float, psi: float) -> 
 
 
 def detection_probability(camera: Camera, altitude_m: float) -> float:
-    """NVESD probability P_D that an observer detects a target inside the footprint."""
+    """NVESD probability P_D that an observer detects a target inside the footprint.
+
+    P = r^g / (1 + r^g) with r = V / V50 and g = 1.51 + 0.24 r; where r^g would overflow
+    (beyond 1e304) P is 1.0, which 1 / (1 + r^-g) rounds to there. Raises
+    :class:`InvalidParameter` when V or V / V50 is beyond the floating-point range.
+    """
     shape = footprint_shape(camera, altitude_m)
     a = math.radians(camera.hfov_deg)
     b = math.radians(camera.vfov_deg)
@@ -114,6 +135,14 @@ def detection_probability(camera: Camera, altitude_m: float) -> float:
         1 / math.cos(phi + b / 2) - 1 / math.cos(phi - b / 2)
     )
     v = camera.ttp * math.sqrt(camera.target_area_m2 * math.cos(phi) ** 2 * math.tan(a / 2) * g / shape.area_m2)
+    if not math.isfinite(v):
+        raise InvalidParameter("camera.ttp", f"cycles on target V = ttp x ... = {v} (ttp {camera.ttp:g}) is beyond "
+                                             "the floating-point range")
     ratio = v / camera.v50
+    if not math.isfinite(ratio):
+        raise InvalidParameter("camera.v50", f"V / v50 = {v:.4g} / {camera.v50:g} is beyond the floating-point "
+                                             "range: v50 is too small for this ttp")
     gamma = 1.51 + 0.24 * ratio
+    if ratio > 1.0 and gamma * math.log(ratio) > 700.0:  # r^g > 1e304: P = 1 / (1 + r^-g) is 1.0 exactly
+        return 1.0
     return ratio**gamma / (1 + ratio**gamma)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields, replace
 
+from .belief import check_belief
 from .camera import Camera, detection_probability, footprint_shape
 from ..errors import InvalidParameter
 
@@ -15,6 +16,11 @@ from ..errors import InvalidParameter
 MAX_LOOKS = 2000
 #: Latest mission start after the person was last seen (s): 7 days.
 MAX_START_S = 7 * 24 * 3600.0
+#: Most grid cells along one side: the belief's 1-D masses and the evaluators' row counters have this length.
+MAX_GRID_SIDE_CELLS = 1_000_000
+#: Farthest the target may drift by the last look (m): beyond it the local frame (an azimuthal
+#: projection centred on the area) no longer places the target track on the Earth faithfully.
+MAX_DRIFT_M = 1_000_000.0
 
 
 def _finite(name: str, value: float) -> float:
@@ -94,7 +100,20 @@ class Problem:
                 raise InvalidParameter("max_turn_deg", f"must be in (0, 180] degrees, got {t}")
         if self.cell_m > min(self.width_m, self.height_m):
             raise InvalidParameter("cell_m", f"must not exceed the area's shorter side, got {self.cell_m}")
+        for side, extent in (("width_m", self.width_m), ("height_m", self.height_m)):
+            if extent / self.cell_m > MAX_GRID_SIDE_CELLS:
+                raise InvalidParameter("cell_m", f"{side} {extent:g} m / cell_m {self.cell_m:g} m = "
+                                                 f"{extent / self.cell_m:.3g} cells; at most {MAX_GRID_SIDE_CELLS:g} "
+                                                 "per side: use a larger cell_m")
         footprint_shape(self.camera, self.altitude_m)  # camera + altitude checks
+        detection_probability(self.camera, self.altitude_m)  # the detection model's checks
+        speed = math.hypot(*self.target_velocity_xy_mps)
+        drift = speed * (t0 + self.looks * self.dt_s)
+        if drift > MAX_DRIFT_M:
+            raise InvalidParameter("target_velocity_xy_mps",
+                                   f"the target would drift {drift / 1000:.4g} km by the last look ({speed:g} m/s x "
+                                   f"{t0 + self.looks * self.dt_s:g} s); at most {MAX_DRIFT_M / 1000:g} km")
+        check_belief(self.width_m, self.height_m, self.mu0_xy, self.sigma_m)
 
     # --------------------------------------------------------------- derived
     @property
