@@ -9,11 +9,20 @@ from __future__ import annotations
 from starlette.routing import Match
 
 
+def _routes(app) -> list:
+    """Every route of ``app``, those of included routers too."""
+    try:
+        from fastapi.routing import iter_route_contexts  # FastAPI >= 0.16x includes routers lazily
+    except ImportError:  # pragma: no cover - older FastAPI: app.routes is already flat
+        return list(app.routes)
+    return list(iter_route_contexts(app.routes))
+
+
 def allowed_methods(app, scope) -> set[str]:
     """Methods of every route of ``app`` whose path matches ``scope['path']`` (HEAD with GET)."""
     methods: set[str] = set()
     probe = {**scope, "type": "http", "method": "\x00"}  # matches no route's methods: FULL never, PARTIAL on path
-    for route in getattr(app, "routes", ()):
+    for route in _routes(app):
         route_methods = getattr(route, "methods", None)
         if not route_methods:
             continue  # mounts, websockets

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pde_search import optimizers
 from pde_search.model.camera import Camera
 from pde_search.errors import InvalidParameter
-from pde_search.geo import LocalFrame
+from pde_search.geo import LocalFrame, check_one_side_of_the_antimeridian
 from pde_search.presets import get_preset
 from pde_search.model.problem import Problem
 
@@ -44,6 +44,7 @@ CUSTOM_FIELDS = {
     "bbox": ("search_area", "bbox"),
     "bbox.lat": ("search_area", "bbox"),
     "bbox.lon": ("search_area", "bbox"),
+    "area": ("search_area",),
 }
 #: core field -> request path (preset requests)
 PRESET_FIELDS = {"sigma_fraction": ("sigma_fraction",), "cell_m": ("grid", "cell_m"), "scenario": ("scenario",)}
@@ -124,6 +125,33 @@ def check_budget(problem: Problem, population: int, iterations: int, settings: S
             "budget_exceeded")])
 
 
+def check_sensor(problem: Problem) -> None:
+    """The service's rules for a camera the core can compute but that cannot search (422)."""
+    shape = problem.footprint
+    if problem.camera.target_area_m2 > shape.area_m2:
+        raise RequestInvalid([error(("body", "target", "area_m2"),
+                                    f"the target ({problem.camera.target_area_m2:g} m^2) is larger than the camera "
+                                    f"footprint it is to be seen in ({shape.area_m2:.4g} m^2 at "
+                                    f"{problem.altitude_m:g} m)", "invalid_parameter")])
+    if shape.area_m2 < problem.cell_m**2:
+        raise RequestInvalid([error(("body", "grid", "cell_m"),
+                                    f"a grid cell ({problem.cell_m:g} m x {problem.cell_m:g} m) is larger than the "
+                                    f"camera footprint ({shape.area_m2:.3g} m^2 at {problem.altitude_m:g} m): no "
+                                    "look could cover a cell; use a smaller cell_m or fly higher", "invalid_parameter")])
+
+
+def check_geometry(problem: Problem, frame: LocalFrame) -> None:
+    """Refuse areas whose plan files would cross the antimeridian (see docs/service.md)."""
+    t_end = problem.t_start_s + problem.looks * problem.dt_s
+    t = [t_end * i / 64 for i in range(65)]
+    (vx, vy), (mx, my) = problem.target_velocity_xy_mps, problem.mu0_xy
+    try:
+        check_one_side_of_the_antimeridian(frame, problem.width_m, problem.height_m, problem.footprint.r2,
+                                           ([mx + vx * ti for ti in t], [my + vy * ti for ti in t]))
+    except InvalidParameter as exc:
+        raise core_error(exc, CUSTOM_FIELDS) from None
+
+
 def _seed(seed: int | None) -> int:
     return secrets.randbelow(2**31) if seed is None else seed  # below 2**31 like the core: exact in JavaScript
 
@@ -141,7 +169,9 @@ def _area_errors(area) -> list[dict]:
                 errs.append(error(loc + ("bbox", i), f"{what} must be in [{lo}, {hi}] degrees, got {v}",
                                   "out_of_range", v))
         if not errs and not (min_lon < max_lon and min_lat < max_lat):
-            errs.append(error(loc + ("bbox",), "must be [min_lon, min_lat, max_lon, max_lat] with min < max",
+            across = " (a bbox across the antimeridian, min_lon > max_lon, is not supported)" \
+                if min_lon > max_lon and min_lat < max_lat else ""
+            errs.append(error(loc + ("bbox",), f"must be [min_lon, min_lat, max_lon, max_lat] with min < max{across}",
                               "area_shape", area.bbox))
     elif area.center is not None:
         for side in ("width_m", "height_m"):
@@ -204,7 +234,9 @@ def build_custom(req: CustomPlanRequest, settings: Settings) -> JobSpec:
         raise core_error(exc, CUSTOM_FIELDS, bbox) from None
     opt = req.optimizer
     population, iterations = effective_budget(opt.algorithm, opt.population, opt.iterations)
+    check_sensor(problem)
     check_budget(problem, population, iterations, settings)
+    check_geometry(problem, frame)
     seed = _seed(opt.seed)
     normalised = req.model_dump(mode="json")
     normalised["target"]["sigma_m"] = sigma

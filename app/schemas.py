@@ -46,14 +46,15 @@ class SearchArea(RequestModel):
 class Target(RequestModel):
     speed_mps: float = Field(0.0, ge=0, le=100, description="target drift speed (m/s)")
     course_deg: float = Field(0.0, ge=-360, le=360, description="compass course, degrees clockwise from north")
-    sigma_m: float | None = Field(None, gt=0, description="belief standard deviation (m); "
+    sigma_m: float | None = Field(None, gt=0, le=1e7, description="belief standard deviation (m); "
                                   "default 25% of the area's shorter side")
-    area_m2: float = Field(0.25, gt=0, description="target area seen from above (m^2)")
+    area_m2: float = Field(0.25, gt=0, le=1e4, description="target area seen from above (m^2); not larger than "
+                           "the camera footprint")
 
 
 class UAV(RequestModel):
     start: LatLon = Field(description="take-off / start position; must lie inside the search area")
-    altitude_m: float = Field(6.5, gt=0, le=10_000, description="flight altitude above ground (m)")
+    altitude_m: float = Field(6.5, ge=0.5, le=10_000, description="flight altitude above ground (m)")
     max_speed_mps: float = Field(5.0, gt=0, le=200, description="largest ground speed (m/s)")
     min_speed_mps: float = Field(0.0, ge=0, le=200, description="smallest ground speed (m/s)")
     max_turn_deg: float | None = Field(None, gt=0, le=180, description="largest heading change per look "
@@ -61,12 +62,12 @@ class UAV(RequestModel):
 
 
 class CameraSpec(RequestModel):
-    hfov_deg: float = Field(80.0, gt=0, lt=180, description="horizontal field of view (degrees)")
-    vfov_deg: float = Field(60.0, gt=0, lt=180, description="vertical field of view (degrees)")
+    hfov_deg: float = Field(80.0, ge=0.1, lt=180, description="horizontal field of view (degrees)")
+    vfov_deg: float = Field(60.0, ge=0.1, lt=180, description="vertical field of view (degrees)")
     tilt_deg: float = Field(30.0, ge=0, lt=90, description="gimbal tilt from nadir (degrees); "
                             "tilt_deg + vfov_deg/2 must be < 90")
-    ttp: float = Field(47.327, gt=0, description="NVESD target task performance")
-    v50: float = Field(2.7, gt=0, description="NVESD cycles for 50% detection")
+    ttp: float = Field(47.327, gt=0, le=1e4, description="NVESD target task performance")
+    v50: float = Field(2.7, ge=1e-3, le=1e3, description="NVESD cycles for 50% detection")
 
 
 class OptimizerSpec(RequestModel):

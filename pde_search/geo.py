@@ -119,3 +119,31 @@ class LocalFrame:
         _, yn = probe.to_xy(clon, max_lat)
         width, height = float(xe - xw), float(yn - ys)
         return cls(clat, clon, (width / 2.0, height / 2.0)), width, height
+
+
+def check_one_side_of_the_antimeridian(frame: LocalFrame, width_m: float, height_m: float, margin_m: float = 0.0,
+                                       track_xy=None) -> None:
+    """Refuse geometry that would cross longitude +-180 (or go round a pole): InvalidParameter ``area``.
+
+    RFC 7946 section 3.1.9 asks for such geometry to be cut in two; this planner's files
+    (GeoJSON, KML, GPX, missions) are written without cuts, so an area whose rectangle,
+    grown by ``margin_m`` (how far a footprint reaches beyond its waypoint), or whose
+    target track (``track_xy``: (xs, ys), local metres) crosses the antimeridian is not
+    planned. Checked on the outline sampled every 1/64 of a side: a longitude jump of more
+    than 180 degrees between neighbours is a crossing.
+    """
+    s = np.linspace(0.0, 1.0, 65)
+    x0, y0, x1, y1 = -margin_m, -margin_m, width_m + margin_m, height_m + margin_m
+    xs = np.concatenate([x0 + (x1 - x0) * s, np.full(65, x1), x1 - (x1 - x0) * s, np.full(65, x0)])
+    ys = np.concatenate([np.full(65, y0), y0 + (y1 - y0) * s, np.full(65, y1), y1 - (y1 - y0) * s])
+    lines = [frame.to_lonlat(xs, ys)[0]]
+    if track_xy is not None:
+        lines.append(frame.to_lonlat(np.asarray(track_xy[0], float), np.asarray(track_xy[1], float))[0])
+    for lons in lines:
+        lons = np.atleast_1d(np.asarray(lons, float))
+        if lons.size > 1 and np.any(np.abs(np.diff(lons)) > 180.0):
+            raise InvalidParameter(
+                "area", "the search area (with the footprints' reach of "
+                        f"{margin_m:.0f} m around it) or the target's track crosses the antimeridian (longitude "
+                        "+-180) or goes round a pole; such geometry is not supported (RFC 7946 section 3.1.9 would "
+                        "need every file cut in two): plan it as two areas, one on each side")

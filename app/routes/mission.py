@@ -81,8 +81,8 @@ def _file(doc: dict, plan_id: str, fmt: str, stem: str, options: dict) -> Respon
 
 
 _read = [Depends(require_read_token)]
-_FILE_RESPONSES = {404: {"description": "no such plan"}, 409: {"description": "the plan has not succeeded (yet)"},
-                   422: {"description": "bad query parameter"}}
+# (422, a bad query parameter, is FastAPI's own entry with the HTTPValidationError schema)
+_FILE_RESPONSES = {404: {"description": "no such plan"}, 409: {"description": "the plan has not succeeded (yet)"}}
 
 
 @router.get("/plans/{plan_id}/mission.plan", response_class=Response, summary="QGroundControl mission (.plan)",
@@ -141,7 +141,7 @@ def _release(vehicle: str) -> None:
              summary="Upload the plan's mission to a configured vehicle over MAVLink",
              responses={401: {}, 403: {}, 404: {"description": "no such plan or vehicle"},
                         409: {"description": "plan not finished, or an upload to this vehicle is running"},
-                        422: {}, 502: {"description": "the vehicle rejected the mission (reason named) or the "
+                        502: {"description": "the vehicle rejected the mission (reason named) or the "
                                                       "connection could not be opened"},
                         504: {"description": "the vehicle did not answer before the deadline"}})
 async def upload(plan_id: str, body: UploadRequest, doc: dict = Depends(get_finished_plan_geojson),

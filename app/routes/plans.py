@@ -24,7 +24,7 @@ def _root(request: Request) -> str:
 
 
 @router.post("/plans", status_code=202, response_model=PlanCreated, dependencies=[Depends(require_token)],
-             summary="Queue a plan", responses={401: {}, 403: {}, 413: {}, 422: {}, 503: {}})
+             summary="Queue a plan", responses={401: {}, 403: {}, 413: {}, 503: {}})
 async def create_plan(body: PlanRequest, request: Request, response: Response,
                       database: Database = Depends(get_database), settings: Settings = Depends(get_settings)):
     """Validate the request, queue it, and return its id. A worker process runs it."""
