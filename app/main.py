@@ -5,6 +5,8 @@ database schema is migrated when the app starts (lifespan).
 """
 from __future__ import annotations
 
+import asyncio
+import contextlib
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
@@ -16,7 +18,7 @@ from . import errors
 from .bodycheck import JsonBodyCheck
 from .db import Database, DatabaseBusy, make_engine, migrate, sqlite_path
 from .dbguard import DatabaseFault, SqliteFileGuard
-from .health import PROBE_BUSY_TIMEOUT_S
+from .health import PROBE_BUSY_TIMEOUT_S, HealthMonitor
 from .openapi import advertise_security
 from .options import AllowedMethods
 from .routes import plans, system
@@ -62,7 +64,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         await run_in_threadpool(migrate, engine)
         if guard:
             await run_in_threadpool(guard.start)
+        health_checks = asyncio.get_running_loop().create_task(app.state.health.run_forever())
         yield
+        health_checks.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await health_checks
         database.dispose()
         health_db.dispose()
         if guard:
@@ -78,7 +84,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                   lifespan=lifespan)
     app.state.settings = settings
     app.state.engine = engine
-    app.state.database, app.state.health_db, app.state.guard, app.state.sqlite_path = database, health_db, guard, path
+    app.state.database, app.state.guard = database, guard
+    app.state.health = HealthMonitor(health_db, settings=settings, path=path, guard=guard)
     app.state.sessionmaker = database.sessionmaker
 
     async def _settings() -> Settings:  # async: resolving it costs no thread

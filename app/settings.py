@@ -35,7 +35,7 @@ class Settings(BaseSettings):
         "PostgreSQL: postgresql+psycopg://user@host:5432/db",
     )
     sqlite_busy_timeout_s: float = Field(30.0, gt=0, description="SQLite busy timeout (s)")
-    db_pool_size: int = Field(8, ge=1, le=1000, description="database connections the API keeps open; also how "
+    db_pool_size: int = Field(4, ge=1, le=1000, description="database connections the API keeps open; also how "
                               "many pieces of database work run at once (the rest wait without a thread)")
     db_wait_s: float = Field(10.0, gt=0, description="how long a request waits for a database slot before it "
                              "gets 503 (server busy)")

@@ -23,6 +23,18 @@ def _root(request: Request) -> str:
     return request.scope.get("root_path", "").rstrip("/")
 
 
+def _as_json(model, fn):
+    """``fn(db, ...)`` whose dict is validated by ``model`` and encoded in the database thread: the event
+    loop, which every request and /healthz share, only sends the bytes."""
+    def call(db, *args, **kwargs) -> Response:
+        return Response(model.model_validate(fn(db, *args, **kwargs)).model_dump_json(), media_type="application/json")
+    return call
+
+
+_plan_view_json = _as_json(PlanView, store.plan_view_of)
+_plan_list_json = _as_json(PlanList, store.plan_list_view)
+
+
 @router.post("/plans", status_code=202, response_model=PlanCreated, dependencies=[Depends(require_token)],
              summary="Queue a plan", responses={401: {}, 403: {}, 413: {}, 503: {}})
 async def create_plan(body: PlanRequest, request: Request, response: Response,
@@ -41,7 +53,7 @@ async def create_plan(body: PlanRequest, request: Request, response: Response,
 async def list_plans(request: Request, status: Status | None = Query(None, description="only plans in this state"),
                      limit: int = Query(50, ge=1, le=500), offset: int = Query(0, ge=0, le=MAX_OFFSET),
                      database: Database = Depends(get_database)):
-    return await database.run(store.plan_list_view, status=status, limit=limit, offset=offset, root=_root(request))
+    return await database.run(_plan_list_json, status=status, limit=limit, offset=offset, root=_root(request))
 
 
 # declared before /plans/{plan_id}: a plan id never contains a dot
@@ -57,7 +69,7 @@ async def get_geojson(text: str = Depends(get_finished_plan_geojson_text)):
             responses={404: {}}, dependencies=_read)
 async def get_plan(plan_id: str, request: Request, database: Database = Depends(get_database)):
     try:
-        return await database.run(store.plan_view_of, plan_id, _root(request))
+        return await database.run(_plan_view_json, plan_id, _root(request))
     except store.PlanNotFound as exc:
         raise plan_not_found(exc) from None
 

@@ -7,7 +7,6 @@ from fastapi.responses import JSONResponse
 from pde_search import optimizers
 from pde_search.presets import PRESETS
 
-from .. import health
 from ..db import DatabaseBusy
 from ..deps import token_ok
 from ..schemas import Health
@@ -22,10 +21,10 @@ router = APIRouter(tags=["system"])
 async def healthz(request: Request, settings: Settings = Depends(get_settings)):
     """Always open. With protected reads, worker ids and plan ids are shown only to a caller with the token."""
     state = request.app.state
-    show_ids = not settings.reads_protected or token_ok(request, settings)
     try:
-        status, body = await state.health_db.run(health.check, settings=settings, path=state.sqlite_path,
-                                                 guard=state.guard, show_ids=show_ids)
+        status, body = await state.health.report()
+        if settings.reads_protected and not token_ok(request, settings):
+            body["workers"] = [{k: v for k, v in w.items() if k not in ("id", "plan_id")} for w in body["workers"]]
     except DatabaseBusy as exc:
         status, body = 503, {"status": "unavailable", "database": f"busy: {exc}", "workers": [], "queue": {},
                              "faults": [{"fault": "busy", "detail": str(exc)}], "detail": str(exc)}

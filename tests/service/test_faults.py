@@ -65,8 +65,7 @@ def test_a_read_only_spell_is_reported_and_leaves_no_read_only_connection_behind
     # one request at a time: the API's pool holds a single connection when the spell begins
     before = [c.post("/plans", json=TINY_PLAN).json()["id"] for _ in range(5)]
     with unwritable(str(db)):
-        r = c.get("/healthz")
-        assert r.status_code == 503, r.text
+        r = wait_for(lambda: (h := c.get("/healthz")).status_code == 503 and h, 5, 0.1, "/healthz to say 503")
         (fault,) = [f for f in r.json()["faults"] if f["fault"] == "read_only"]
         assert str(db) in fault["detail"] and "not writable" in fault["detail"]
         # 40 requests at once: the pool opens connections now, which SQLite opens read-only
@@ -119,17 +118,18 @@ def test_a_deleted_or_emptied_database_is_restored_and_a_foreign_one_is_refused(
     _remove_db(db)
     sqlite3.connect(db).close()
     assert db.stat().st_size == 0
-    r = c.get("/healthz")
-    assert r.status_code in (200, 503) and "restored" in r.json().get("note", ""), r.text
     assert c.get(f"/plans/{first}.geojson").text == geojson  # nothing lost
+    r = wait_for(lambda: "restored" in (h := c.get("/healthz")).json().get("note", "") and h, 5, 0.1,
+                 "/healthz to note the restore")
+    assert r.status_code == 200 and str(db) in r.json()["note"], r.text
     second = c.post("/plans", json=TINY_PLAN).json()["id"]
     wait_for(lambda: status_of(c, second)["status"] == "succeeded", 60, 0.2, "the worker to plan on the restored file")
 
     # 2. replaced by another application's database: never touched, every request 503 naming it
     _remove_db(db)
     _make_foreign(db)
-    r = c.get("/healthz")
-    assert r.status_code == 503 and r.json()["faults"][0]["fault"] == "replaced", r.text
+    r = wait_for(lambda: (h := c.get("/healthz")).status_code == 503 and h, 5, 0.1, "/healthz to say 503")
+    assert r.json()["faults"][0]["fault"] == "replaced", r.text
     assert str(db) in r.json()["detail"] and "photos" in r.json()["detail"]
     for r in (c.get(f"/plans/{first}"), c.post("/plans", json=TINY_PLAN), c.get("/plans")):
         assert r.status_code == 503 and r.json()["fault"] == "replaced", r.text

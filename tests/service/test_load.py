@@ -1,0 +1,109 @@
+"""Concurrent load against a real `pde-search serve` (API + worker) on SQLite and on PostgreSQL:
+300 GETs and 50 POSTs at once, each on its own loopback connection. Every request answers 2xx
+within 10 s, /healthz answers within 1 s during and after, and every accepted POST is exactly one
+plan. (How far it holds and where it saturates is bench/load.py's job, not a timed test's.)"""
+from __future__ import annotations
+
+import asyncio
+import time
+
+import httpx
+import pytest
+
+from .conftest import clean_env, free_port, wait_for
+from .test_serve import pde_search_command
+
+TINY_PLAN = {"scenario": "experiment", "optimizer": {"population": 8, "iterations": 1, "seed": 1}}
+GETS, POSTS = 300, 50
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def serve(request, spawn, tmp_path):
+    env = clean_env(PDE_HEARTBEAT_S="1", PDE_LOG_LEVEL="warning")
+    if request.param == "postgresql":
+        env["DATABASE_URL"] = request.getfixturevalue("pg_url")
+    port = free_port()
+    proc = spawn(pde_search_command() + ["serve", "--port", str(port)], env, "serve")
+    base = f"http://127.0.0.1:{port}"
+
+    def healthy():
+        if not proc.alive():
+            pytest.fail(f"pde-search serve exited:\n{proc.output()}")
+        try:
+            return httpx.get(base + "/healthz", timeout=5).status_code == 200
+        except httpx.TransportError:
+            return False
+
+    wait_for(healthy, 90, 0.2, "pde-search serve to be healthy")
+    yield base, proc
+
+
+async def _load(base: str, plan_id: str) -> dict:
+    limits = httpx.Limits(max_connections=GETS + POSTS, max_keepalive_connections=0)
+    reads = [f"/plans/{plan_id}", "/plans?limit=20", f"/plans/{plan_id}.geojson"]
+    jobs = [("POST", "/plans")] * POSTS + [("GET", reads[i % 3]) for i in range(GETS)]
+    answers: list[tuple] = []
+    health: list[tuple] = []
+    done = asyncio.Event()
+
+    async with httpx.AsyncClient(base_url=base, timeout=30, limits=limits) as c, \
+            httpx.AsyncClient(base_url=base, timeout=30) as h:
+
+        async def one(method, path):
+            t = time.perf_counter()
+            try:
+                r = await c.request(method, path, json=TINY_PLAN if method == "POST" else None)
+                answers.append((method, path, r.status_code, time.perf_counter() - t,
+                                r.json()["id"] if method == "POST" and r.status_code == 202 else None))
+            except httpx.HTTPError as exc:
+                answers.append((method, path, repr(exc), time.perf_counter() - t, None))
+
+        async def probe():
+            t = time.perf_counter()
+            try:
+                r = await h.get("/healthz")
+                health.append((r.status_code, time.perf_counter() - t))
+            except httpx.HTTPError as exc:
+                health.append((repr(exc), time.perf_counter() - t))
+
+        async def poll():
+            while not done.is_set():
+                await probe()
+                await asyncio.sleep(0.1)
+
+        poller = asyncio.create_task(poll())
+        await asyncio.gather(*(one(m, p) for m, p in jobs))
+        done.set()
+        await poller
+        during = len(health)
+        for _ in range(5):
+            await probe()
+            await asyncio.sleep(0.05)
+    return {"answers": answers, "health": health, "during": during}
+
+
+def test_300_gets_and_50_posts_at_once(serve):
+    base, proc = serve
+    with httpx.Client(base_url=base, timeout=30) as c:
+        seed = c.post("/plans", json=TINY_PLAN).json()["id"]
+        wait_for(lambda: c.get(f"/plans/{seed}").json()["status"] == "succeeded", 60, 0.2, "the seed plan to run")
+        total_before = c.get("/plans?limit=1").json()["total"]
+
+    out = asyncio.run(_load(base, seed))
+    answers, health = out["answers"], out["health"]
+    bad = [a for a in answers if not (isinstance(a[2], int) and 200 <= a[2] < 300)]
+    assert not bad, f"{len(bad)} of {len(answers)} not 2xx, e.g. {bad[:3]}"
+    slow = [a for a in answers if a[3] > 10.0]
+    assert not slow, f"{len(slow)} answers slower than 10 s, e.g. {slow[:3]}"
+    assert out["during"] >= 2, "/healthz was not polled during the load"
+    assert all(isinstance(s, int) for s, _ in health), health
+    assert max(t for _, t in health) < 1.0, f"/healthz latencies: {[round(t, 3) for _, t in health]}"
+    assert health[-1][0] == 200
+
+    accepted = [a[4] for a in answers if a[4]]
+    assert len(accepted) == POSTS and len(set(accepted)) == POSTS
+    with httpx.Client(base_url=base, timeout=30) as c:
+        listed = c.get("/plans", params={"limit": 500}).json()
+        assert listed["total"] == total_before + POSTS  # each 202 is one plan, no more, no less
+        assert set(accepted) <= {p["id"] for p in listed["items"]}
+    assert "unhandled error" not in proc.output()
