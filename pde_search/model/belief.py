@@ -50,7 +50,8 @@ def axis_masses(n_cells: int, cell_m: float, extent_m: float, mu: float, sigma: 
     edges = np.minimum(np.arange(n_cells + 1, dtype=float) * cell_m, extent_m)
     # Differences of the CDF, taken on the side of the mean where they are not
     # a difference of two numbers close to 1.
-    z = (edges - mu) / (sigma * _SQRT2)
+    with np.errstate(over="ignore"):  # sigma tiny against a cell: z = +-inf, where erfc is exactly 0 or 2
+        z = (edges - mu) / (sigma * _SQRT2)
     lower = np.array([0.5 * math.erfc(-v) for v in z])  # P(X < e), accurate for e < mu
     upper = np.array([0.5 * math.erfc(v) for v in z])  # P(X > e), accurate for e > mu
     masses = np.where(edges[1:] <= mu, lower[1:] - lower[:-1], upper[:-1] - upper[1:])
