@@ -11,10 +11,9 @@
 4. Workers: at least one heartbeat younger than ``PDE_WORKER_TIMEOUT_S``, otherwise 503
    ``degraded`` (plans are accepted but nobody runs them).
 
-The checks run on an engine of their own (SQLite: no pool; PostgreSQL: two connections),
-so a busy API answers /healthz without queueing it behind its requests, and at most once
-per ``MAX_AGE_S``: calls within that time (or while a check runs) share its result, which
-says how old it is (``checked_s_ago``). Probes hammering /healthz cost the database nothing more.
+The checks run on an engine of their own, a fresh connection each time,
+so a busy API answers /healthz without queueing it behind its requests; one check runs at
+a time, and callers share it (:class:`HealthMonitor`).
 """
 from __future__ import annotations
 
@@ -34,8 +33,6 @@ from .settings import Settings
 
 #: SQLite busy timeout of the health check's write probe (s): longer means the database is stuck
 PROBE_BUSY_TIMEOUT_S = 2.0
-#: a check result younger than this (s) answers /healthz without checking again
-MAX_AGE_S = 0.5
 
 
 def _file_faults(path: str, settings: Settings) -> list[dict]:
@@ -103,35 +100,30 @@ def check(db: Session, *, settings: Settings, path: str | None, guard: SqliteFil
 
 
 class HealthMonitor:
-    """Runs /healthz's checks in the background, at most once per ``max_age_s``.
+    """Runs /healthz's checks, one at a time, and answers from the freshest result it can get quickly.
 
-    /healthz answers from the latest result at once (saying how old it is), and starts a
-    new check when that result is older than ``max_age_s``; the very first call, and any
-    call once the latest result is older than ``stale_s``, waits for a check. So a burst
-    of requests that keeps the database's write lock busy never delays /healthz, and
-    probes hammering it cost the database at most one check per ``max_age_s``. A check
-    that cannot finish (the database hangs) shows as a result growing old: after
-    ``stale_s`` /healthz reports 503 ``busy``.
+    A call starts a check (or joins the one in flight) and waits up to ``wait_s`` for it:
+    on a quiet server that is a fresh result every time. When the check takes longer (the
+    write probe queues behind a burst of writes, threads fight for the interpreter), the
+    call answers from the previous result, which says how old it is (``checked_s_ago``),
+    and the check finishes in the background. The app also runs a check every second
+    (:meth:`run_forever`), so that result is never old unless the database hangs: once it
+    is older than ``stale_s``, /healthz reports 503 ``busy``.
     """
 
     def __init__(self, database, *, settings: Settings, path: str | None, guard: SqliteFileGuard | None,
-                 max_age_s: float = MAX_AGE_S, stale_s: float = 10.0):
+                 wait_s: float = 0.25, stale_s: float = 10.0):
         self.database, self.settings, self.path, self.guard = database, settings, path, guard
-        self.max_age_s, self.stale_s = max_age_s, stale_s
+        self.wait_s, self.stale_s = wait_s, stale_s
         self._last: tuple[float, float, int, dict] | None = None  # (done at, took s, status, body)
         self._inflight: anyio.Event | None = None
         self._started_at = time.monotonic()
+        self._tasks: set = set()
 
-    async def refresh(self) -> None:
-        """Run one check (or wait for the one in flight)."""
-        if self._inflight is not None:
-            await self._inflight.wait()
-            return
-        self._inflight = event = anyio.Event()
-        self._started_at = time.monotonic()
+    async def _check(self, event: anyio.Event) -> None:
         try:
             status, body = await self.database.run(check, settings=self.settings, path=self.path, guard=self.guard)
-        except Exception as exc:  # e.g. no slot: keep the last result, say why
+        except Exception as exc:  # e.g. no slot: a result that says why
             status, body = 503, {"status": "unavailable", "database": f"error: {exc}", "workers": [], "queue": {},
                                  "faults": [{"fault": dbfaults.fault_of(exc) or "busy", "detail": str(exc)}],
                                  "detail": str(exc)}
@@ -140,15 +132,33 @@ class HealthMonitor:
             event.set()
         self._last = (time.monotonic(), time.monotonic() - self._started_at, status, body)
 
+    def _start(self) -> anyio.Event:
+        """The event of the check in flight, starting one if none is."""
+        if self._inflight is None:
+            import asyncio
+
+            self._inflight = event = anyio.Event()
+            self._started_at = time.monotonic()
+            task = asyncio.get_running_loop().create_task(self._check(event))
+            self._tasks.add(task)
+            task.add_done_callback(self._tasks.discard)
+        return self._inflight
+
+    async def refresh(self) -> None:
+        """Run one check (or wait for the one in flight) to its end."""
+        await self._start().wait()
+
+    async def run_forever(self, period_s: float = 1.0) -> None:
+        """Keep a recent result ready (the app's lifespan runs this)."""
+        while True:
+            await self.refresh()
+            await anyio.sleep(period_s)
+
     async def report(self) -> tuple[int, dict]:
-        """(status, body) of the latest check; the body is a copy."""
-        now = time.monotonic()
-        if self._last is None or now - self._last[0] > self.stale_s:
-            if self._inflight is None or now - self._started_at < self.stale_s:
-                with anyio.move_on_after(self.stale_s):
-                    await self.refresh()
-        elif now - self._last[0] > self.max_age_s and self._inflight is None:
-            self._spawn()
+        """(status, body) of the freshest result available within ``wait_s``; the body is a copy."""
+        event = self._start()
+        with anyio.move_on_after(self.wait_s if self._last is not None else self.stale_s):
+            await event.wait()
         if self._last is None or time.monotonic() - self._last[0] > self.stale_s:
             detail = f"the health check has not finished for {time.monotonic() - self._started_at:.1f} s " \
                      "(the database does not answer)"
@@ -156,18 +166,3 @@ class HealthMonitor:
                          "faults": [{"fault": "busy", "detail": detail}], "detail": detail}
         done, took, status, body = self._last
         return status, {**body, "checked_s_ago": round(time.monotonic() - done, 3), "check_s": round(took, 3)}
-
-    async def run_forever(self, period_s: float = 1.0) -> None:
-        """Keep the result fresh (the app's lifespan runs this): /healthz after a quiet spell answers at once."""
-        while True:
-            await self.refresh()
-            await anyio.sleep(period_s)
-
-    def _spawn(self) -> None:
-        """Start a refresh without waiting for it (in the app's event loop)."""
-        import asyncio
-
-        task = asyncio.get_running_loop().create_task(self.refresh())
-        self._tasks = getattr(self, "_tasks", set())
-        self._tasks.add(task)
-        task.add_done_callback(self._tasks.discard)

@@ -54,9 +54,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     guard = SqliteFileGuard(path, settings.sqlite_busy_timeout_s) if path else None
     database = Database(engine, slots=settings.db_pool_size, wait_s=settings.db_wait_s,
                         before=guard.check if guard else None)
-    # /healthz has its own connections: it answers while the API is busy, and sees the file as it is now
+    # /healthz has connections of its own, each fresh: it answers while the API is busy, and sees the
+    # database as a new connection would (a read-only spell opens read-only connections)
     health_db = Database(make_engine(url, busy_timeout_s=min(settings.sqlite_busy_timeout_s, PROBE_BUSY_TIMEOUT_S),
-                                     pool_size=2, pool_timeout_s=PROBE_BUSY_TIMEOUT_S, fresh_connections=bool(path)),
+                                     pool_size=2, pool_timeout_s=PROBE_BUSY_TIMEOUT_S, fresh_connections=True),
                          slots=2, wait_s=PROBE_BUSY_TIMEOUT_S)
 
     @asynccontextmanager

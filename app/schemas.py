@@ -231,6 +231,6 @@ class Health(BaseModel):
     load: dict[str, int] | None = Field(None, description="database slots of the API: slots, running, waiting")
     note: str | None = Field(None, description="the last database recovery (a deleted or replaced file restored)")
     detail: str | None = None
-    checked_s_ago: float | None = Field(None, description="age of this result (s): checks run at most twice a "
-                                        "second, calls in between share the last one")
+    checked_s_ago: float | None = Field(None, description="age of this result (s): fresh unless the check took "
+                                        "longer than 0.25 s, then the previous one")
     check_s: float | None = Field(None, description="how long the check took (s)")

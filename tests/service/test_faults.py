@@ -162,3 +162,49 @@ def test_health_reports_a_full_disk_and_a_missing_schema(tmp_path):
         conn.close()
         r = c.get("/healthz")
         assert r.status_code == 503 and r.json()["faults"][0]["fault"] == "no_schema", r.text
+
+
+def test_postgresql_read_only_spell_leaves_no_read_only_connection_behind(pg_url, start_api, start_worker):
+    """PostgreSQL applies default_transaction_read_only when a connection starts: connections opened in the
+    spell stay read-only. The service runs as a role of its own, which the test turns read-only and back."""
+    from sqlalchemy import create_engine, text
+    from sqlalchemy.engine import make_url
+
+    role = "pde_ro_" + os.urandom(4).hex()
+    schema = make_url(pg_url).query["options"].split("=", 1)[1]
+    admin = create_engine(pg_url)
+    with admin.begin() as conn:
+        conn.execute(text(f'CREATE ROLE "{role}" LOGIN'))
+        conn.execute(text(f'GRANT USAGE, CREATE ON SCHEMA "{schema}" TO "{role}"'))
+    url = make_url(pg_url).set(username=role).render_as_string(hide_password=False)
+    procs = []
+    try:
+        api = start_api(url)
+        procs += [api.proc, start_worker(url)]
+        c = api.client
+        wait_for(lambda: _healthy(c), 60, 0.2, "the API and the worker to be healthy")
+        before = [c.post("/plans", json=TINY_PLAN).json()["id"] for _ in range(3)]
+        with admin.begin() as conn:
+            conn.execute(text(f'ALTER ROLE "{role}" SET default_transaction_read_only = on'))
+        r = wait_for(lambda: (h := c.get("/healthz")).status_code == 503 and h, 5, 0.1, "/healthz to say 503")
+        assert r.json()["faults"][0]["fault"] == "read_only", r.text
+        reads = _burst(api.url, 40, "GET", f"/plans/{before[0]}")
+        writes = _burst(api.url, 10, "POST", "/plans", TINY_PLAN)
+        assert all(r.status_code == 200 for r in reads)
+        assert {r.status_code for r in writes} <= {202, 503}, [r.text for r in writes]
+        accepted = [r.json()["id"] for r in writes if r.status_code == 202]
+        with admin.begin() as conn:
+            conn.execute(text(f'ALTER ROLE "{role}" RESET default_transaction_read_only'))
+        wait_for(lambda: _healthy(c), 10, 0.1, "/healthz to be 200 again")
+        after = _burst(api.url, 20, "POST", "/plans", TINY_PLAN)
+        assert [r.status_code for r in after] == [202] * 20, [r.text for r in after if r.status_code != 202]
+        ids = before + accepted + [r.json()["id"] for r in after]
+        wait_for(lambda: all(status_of(c, i)["status"] == "succeeded" for i in ids), 120, 0.5, "every plan to run")
+        assert "unhandled error" not in api.proc.output()
+    finally:
+        for p in procs:
+            p.close()
+        with admin.begin() as conn:
+            conn.execute(text(f'DROP OWNED BY "{role}"'))
+            conn.execute(text(f'DROP ROLE "{role}"'))
+        admin.dispose()

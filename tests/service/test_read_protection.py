@@ -25,7 +25,7 @@ OPEN_READS = {"/healthz", "/scenarios"}
 def protected(tmp_path_factory):
     """An API with protected reads and one succeeded plan (run by a real worker, in-process)."""
     url = f"sqlite:///{tmp_path_factory.mktemp('reads') / 'pde.db'}"
-    app = create_app(Settings(database_url=url, api_token=TOKEN, protect_reads="on", heartbeat_s=0.5))
+    app = create_app(Settings(database_url=url, api_token=TOKEN, protect_reads="on", heartbeat_s=60))
     with TestClient(app) as c:
         pid = c.post("/plans", json=EXPERIMENT_SMALL, headers=GOOD).json()["id"]
         w = Worker(Settings(database_url=url, planner_threads=1))
