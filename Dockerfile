@@ -30,6 +30,7 @@ USER pde
 RUN python -c "from pde_search.presets import get_preset; from pde_search.planner import make_plan; \
 p = get_preset('experiment'); make_plan(p.problem(cell_m=4.0), p.frame, population=4, iterations=1, seed=0)"
 
+# PDE_HOST=0.0.0.0 makes PDE_PROTECT_READS=auto protect reads: give PDE_API_TOKEN at run time
 ENV DATABASE_URL=sqlite:////data/pde_search.db \
     PDE_HOST=0.0.0.0 \
     PDE_PORT=8000

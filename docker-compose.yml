@@ -25,7 +25,10 @@ services:
       <<: *environment
       PDE_HOST: 0.0.0.0
       PDE_PORT: "8000"
+      # the container binds 0.0.0.0, so reads are protected (PDE_PROTECT_READS=auto) and the API refuses
+      # to start without a token: put PDE_API_TOKEN=<secret> in .env (or PDE_PROTECT_READS=off, knowingly)
       PDE_API_TOKEN: ${PDE_API_TOKEN:-}
+      PDE_PROTECT_READS: ${PDE_PROTECT_READS:-auto}
       PDE_VEHICLES: ${PDE_VEHICLES:-}
       PDE_MAX_BODY_BYTES: ${PDE_MAX_BODY_BYTES:-65536}
     ports:

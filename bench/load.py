@@ -201,14 +201,26 @@ def pg_url(base: str) -> tuple[str, callable] | None:
     return url, drop
 
 
-def summary(rows: list[dict]) -> tuple[str, str]:
-    held = [r["n"] for r in rows if r["holds"]]
+def summary(rows: list[dict]) -> str:
+    """What the rows say: how far every answer is 2xx within 10 s, /healthz within 1 s, and the plateau."""
+    def largest(pred) -> str:
+        sizes = [r["n"] for r in rows if pred(r)]
+        if not sizes:
+            return "none of the bursts tried"
+        return f"{max(sizes)}" + (" (the largest tried)" if max(sizes) == rows[-1]["n"] else "")
+
     best = max(r["throughput"] for r in rows)
     sat = next(r["n"] for r in rows if r["throughput"] >= 0.9 * best)
-    holds = f"{max(held)}" if held else "none of the sizes tried"
-    if held and max(held) == rows[-1]["n"]:
-        holds += " (the largest burst tried)"
-    return holds, f"~{sat} (about {best:.0f} requests/s; larger bursts only wait longer)"
+    return (f"Every answer 2xx within {HOLD_LATENCY_S:g} s up to bursts of "
+            f"**{largest(lambda r: r['ok'] and r['max'] <= HOLD_LATENCY_S)}**; /healthz within {HOLD_HEALTH_S:g} s up "
+            f"to **{largest(lambda r: r['health_max'] <= HOLD_HEALTH_S)}**; both (\"holds\"): "
+            f"**{largest(lambda r: r['holds'])}**. Throughput reaches its plateau, about **{best:.0f} requests/s**, "
+            f"from bursts of ~{sat} on: beyond that requests queue for a database slot and latency grows in "
+            "proportion to the burst.")
+
+
+def _seconds(v: float) -> str:
+    return "no answer" if v == float("inf") else f"{v:.2f}"
 
 
 def table(rows: list[dict]) -> str:
@@ -217,7 +229,7 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         st = ", ".join(f"{k}: {v}" for k, v in sorted(r["statuses"].items(), key=str))
         out.append(f"| {r['n'] - r['posts']} + {r['posts']} | {st} | {r['p50']:.2f} | {r['p95']:.2f} | {r['max']:.2f} "
-                   f"| {r['throughput']:.0f} | {r['health_max']:.2f} | {r['waiting_max']} | "
+                   f"| {r['throughput']:.0f} | {_seconds(r['health_max'])} | {r['waiting_max']} | "
                    f"{'yes' if r['one_plan_each'] else 'NO'} | {'yes' if r['holds'] else 'no'} |")
     return "\n".join(out)
 
@@ -249,9 +261,7 @@ def main(argv=None) -> int:
             finally:
                 drop()
             label = "PostgreSQL (127.0.0.1, a fresh schema)"
-        holds, sat = summary(rows)
-        sections.append(f"### {label}\n\nHolds bursts up to **{holds}** requests; saturates at **{sat}**.\n\n"
-                        f"{table(rows)}\n")
+        sections.append(f"### {label}\n\n{summary(rows)}\n\n{table(rows)}\n")
     try:
         import numba
 
