@@ -33,6 +33,8 @@ def advertise_security(app: FastAPI, settings: Settings) -> None:
                     op["responses"].setdefault("403", {"description": "wrong token"})
                 else:
                     del op["security"]
+                    for code in ("401", "403"):  # nobody is ever refused a token here
+                        op.get("responses", {}).pop(code, None)
         if not settings.token:
             schemes.pop(_SCHEME, None)
             if "components" in schema and not schemes:

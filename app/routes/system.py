@@ -7,7 +7,6 @@ from fastapi.responses import JSONResponse
 from pde_search import optimizers
 from pde_search.presets import PRESETS
 
-from ..db import DatabaseBusy
 from ..deps import token_ok
 from ..schemas import Health
 from ..settings import Settings, get_settings
@@ -21,13 +20,9 @@ router = APIRouter(tags=["system"])
 async def healthz(request: Request, settings: Settings = Depends(get_settings)):
     """Always open. With protected reads, worker ids and plan ids are shown only to a caller with the token."""
     state = request.app.state
-    try:
-        status, body = await state.health.report()
-        if settings.reads_protected and not token_ok(request, settings):
-            body["workers"] = [{k: v for k, v in w.items() if k not in ("id", "plan_id")} for w in body["workers"]]
-    except DatabaseBusy as exc:
-        status, body = 503, {"status": "unavailable", "database": f"busy: {exc}", "workers": [], "queue": {},
-                             "faults": [{"fault": "busy", "detail": str(exc)}], "detail": str(exc)}
+    status, body = await state.health.report()  # never raises: a failed check is a 503 result
+    if settings.reads_protected and not token_ok(request, settings):
+        body["workers"] = [{k: v for k, v in w.items() if k not in ("id", "plan_id")} for w in body["workers"]]
     db = state.database
     body["load"] = {"database_slots": db.slots, "running": db.running, "waiting": db.waiting}
     return JSONResponse(status_code=status, content=body, headers={"Cache-Control": "no-store"})

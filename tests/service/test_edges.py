@@ -228,6 +228,9 @@ def test_openapi_advertises_bearer_security_only_as_configured(tmp_path, token, 
     ops = {(path, m): op for path, item in spec["paths"].items() for m, op in item.items()}
     secured = {k for k, op in ops.items() if op.get("security")}
     assert ("post", "/plans")[::-1] in ops
+    for k, op in ops.items():
+        if k not in secured:
+            assert not {"401", "403"} & set(op.get("responses", {})), k
     if not token:
         assert not secured and "HTTPBearer" not in spec.get("components", {}).get("securitySchemes", {})
         return
