@@ -30,6 +30,8 @@ services:
       # inside the container; the host side of the port is PDE_PORT (default 8000), on 127.0.0.1 only
       PDE_HOST: 0.0.0.0
       PDE_PORT: "8000"
+      # the container binds 0.0.0.0, so reads are protected (PDE_PROTECT_READS=auto) and the API refuses
+      # to start without a token: put PDE_API_TOKEN=<secret> in .env (or PDE_PROTECT_READS=off, knowingly)
     ports:
       # publish on another address deliberately (and set PDE_API_TOKEN)
       - "127.0.0.1:${PDE_PORT:-8000}:8000"

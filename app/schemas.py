@@ -12,11 +12,16 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag
 
 from pde_search.model.problem import MAX_LOOKS
+from pde_search.presets import PRESETS
 
 MAX_SIDE_M = 100_000.0
 MAX_POPULATION = 10_000
 MAX_ITERATIONS = 10_000
 MAX_SEED = 2**63 - 1
+#: largest GET /plans offset: a database's 64-bit signed integer
+MAX_OFFSET = 2**63 - 1
+#: the preset names (GET /scenarios), listed in the request schema as an enum
+ScenarioName = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
 
 
 class RequestModel(BaseModel):
@@ -41,14 +46,15 @@ class SearchArea(RequestModel):
 class Target(RequestModel):
     speed_mps: float = Field(0.0, ge=0, le=100, description="target drift speed (m/s)")
     course_deg: float = Field(0.0, ge=-360, le=360, description="compass course, degrees clockwise from north")
-    sigma_m: float | None = Field(None, gt=0, description="belief standard deviation (m); "
+    sigma_m: float | None = Field(None, gt=0, le=1e7, description="belief standard deviation (m); "
                                   "default 25% of the area's shorter side")
-    area_m2: float = Field(0.25, gt=0, description="target area seen from above (m^2)")
+    area_m2: float = Field(0.25, gt=0, le=1e4, description="target area seen from above (m^2); not larger than "
+                           "the camera footprint")
 
 
 class UAV(RequestModel):
     start: LatLon = Field(description="take-off / start position; must lie inside the search area")
-    altitude_m: float = Field(6.5, gt=0, le=10_000, description="flight altitude above ground (m)")
+    altitude_m: float = Field(6.5, ge=0.5, le=10_000, description="flight altitude above ground (m)")
     max_speed_mps: float = Field(5.0, gt=0, le=200, description="largest ground speed (m/s)")
     min_speed_mps: float = Field(0.0, ge=0, le=200, description="smallest ground speed (m/s)")
     max_turn_deg: float | None = Field(None, gt=0, le=180, description="largest heading change per look "
@@ -56,12 +62,12 @@ class UAV(RequestModel):
 
 
 class CameraSpec(RequestModel):
-    hfov_deg: float = Field(80.0, gt=0, lt=180, description="horizontal field of view (degrees)")
-    vfov_deg: float = Field(60.0, gt=0, lt=180, description="vertical field of view (degrees)")
+    hfov_deg: float = Field(80.0, ge=0.1, lt=180, description="horizontal field of view (degrees)")
+    vfov_deg: float = Field(60.0, ge=0.1, lt=180, description="vertical field of view (degrees)")
     tilt_deg: float = Field(30.0, ge=0, lt=90, description="gimbal tilt from nadir (degrees); "
                             "tilt_deg + vfov_deg/2 must be < 90")
-    ttp: float = Field(47.327, gt=0, description="NVESD target task performance")
-    v50: float = Field(2.7, gt=0, description="NVESD cycles for 50% detection")
+    ttp: float = Field(47.327, gt=0, le=1e4, description="NVESD target task performance")
+    v50: float = Field(2.7, ge=1e-3, le=1e3, description="NVESD cycles for 50% detection")
 
 
 class OptimizerSpec(RequestModel):
@@ -107,8 +113,8 @@ class PresetPlanRequest(RequestModel):
     """One of the paper's scenarios ("1".."6") or its field experiment ("experiment")."""
 
     name: str | None = Field(None, max_length=200)
-    scenario: Annotated[str, BeforeValidator(_scenario_name)] = Field(
-        min_length=1, max_length=32, description="preset name, see GET /scenarios")
+    scenario: Annotated[ScenarioName, BeforeValidator(_scenario_name)] = Field(
+        description="preset name, see GET /scenarios")
     sigma_fraction: float | None = Field(None, gt=0, le=10, description="belief sigma as a fraction of the "
                                          "map side (preset default if omitted)")
     last_seen: float | str | None = Field(None, description=LAST_SEEN_DOC)
@@ -212,15 +218,29 @@ class PlanList(BaseModel):
 
 
 class WorkerView(BaseModel):
-    id: str
+    id: str | None = Field(None, description="host:pid:tag; with protected reads, only shown with the token")
     state: str
-    plan_id: str | None
+    plan_id: str | None = Field(None, description="the plan it runs; with protected reads, only with the token")
     threads: int
     heartbeat_age_s: float
 
 
+class HealthFault(BaseModel):
+    fault: Literal["read_only", "disk_full", "busy", "io_error", "cannot_open", "no_schema", "replaced",
+                   "unreachable", "corrupt", "pool_timeout", "error"]
+    detail: str
+
+
 class Health(BaseModel):
-    status: Literal["ok", "degraded"]
-    database: str
+    status: Literal["ok", "degraded", "unavailable"] = Field(
+        description="ok (200); degraded (503): no live worker; unavailable (503): a database fault")
+    database: str = Field(description='"ok", or the faults')
+    faults: list[HealthFault] = []
     workers: list[WorkerView]
     queue: dict[str, int]
+    load: dict[str, int] | None = Field(None, description="database slots of the API: slots, running, waiting")
+    note: str | None = Field(None, description="the last database recovery (a deleted or replaced file restored)")
+    detail: str | None = None
+    checked_s_ago: float | None = Field(None, description="age of this result (s): fresh unless the check took "
+                                        "longer than 0.25 s, then the previous one")
+    check_s: float | None = Field(None, description="how long the check took (s)")
