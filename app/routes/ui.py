@@ -24,6 +24,7 @@ from xstatic.pkg import leaflet
 
 from pde_search.presets import EXPERIMENT_LKP
 
+from ..deps import require_read_token
 from ..settings import Settings, get_settings
 
 log = logging.getLogger(__name__)
@@ -53,7 +54,8 @@ def ui_config(settings: Settings = Depends(get_settings)):
 
 
 @router.get("/vehicles", summary="Names of the vehicles configured in PDE_VEHICLES (never their connections)",
-            tags=["mission"], responses={503: {"description": "PDE_VEHICLES is invalid"}})
+            tags=["mission"], dependencies=[Depends(require_read_token)],
+            responses={503: {"description": "PDE_VEHICLES is invalid"}})
 def vehicles(settings: Settings = Depends(get_settings)):
     try:
         names = sorted(settings.vehicle_map())

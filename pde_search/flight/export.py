@@ -189,8 +189,8 @@ def _point_desc(w, speed: float | None = None) -> str:
         text += f", leg speed {speed:g} m/s"
     if w.hold_s:
         text += f", hold {w.hold_s:g} s"
-    if w.yaw_deg is not None:
-        text += f", yaw to {w.yaw_deg:.1f} deg"
+    if w.yaw is not None:
+        text += f", yaw to {w.yaw.heading_deg:.1f} deg"
     return text + f", {w.altitude_m:g} m above launch"
 
 

@@ -160,7 +160,8 @@ def test_health_reports_a_full_disk_and_a_missing_schema(tmp_path):
         conn.execute("DROP TABLE alembic_version")
         conn.commit()
         conn.close()
-        r = c.get("/healthz")
+        # the check runs in the background (every second): wait for one that ran after the drop
+        r = wait_for(lambda: (h := c.get("/healthz")).json()["faults"] and h, 5, 0.1, "a fault in /healthz")
         assert r.status_code == 503 and r.json()["faults"][0]["fault"] == "no_schema", r.text
 
 
@@ -199,7 +200,8 @@ def test_postgresql_read_only_spell_leaves_no_read_only_connection_behind(pg_url
         after = _burst(api.url, 20, "POST", "/plans", TINY_PLAN)
         assert [r.status_code for r in after] == [202] * 20, [r.text for r in after if r.status_code != 202]
         ids = before + accepted + [r.json()["id"] for r in after]
-        wait_for(lambda: all(status_of(c, i)["status"] == "succeeded" for i in ids), 120, 0.5, "every plan to run")
+        # (about 20 s on a quiet machine; the bound is generous for a loaded CI machine)
+        wait_for(lambda: all(status_of(c, i)["status"] == "succeeded" for i in ids), 300, 0.5, "every plan to run")
         assert "unhandled error" not in api.proc.output()
     finally:
         for p in procs:

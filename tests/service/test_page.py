@@ -185,7 +185,7 @@ def test_plan_on_the_map_in_a_real_browser(browser, server, vehicle, tmp_path):
     fill(page, uav__altitude_m=-5, name="browser test")
     page.click("#plan-button")
     err = page.wait_for_selector(".field-error[data-for='uav.altitude_m']")
-    assert "greater than 0" in err.inner_text()
+    assert "greater than or equal to 0.5" in err.inner_text()  # the API's own message for uav.altitude_m
     assert page.evaluate("""() => {
         const e = document.querySelector(".field-error[data-for='uav.altitude_m']");
         return e.previousElementSibling.contains(document.querySelector("[data-path='uav.altitude_m']"));

@@ -18,7 +18,7 @@ from .test_serve import pde_search_command
 TOKEN = "s3cret-token"
 GOOD = {"Authorization": f"Bearer {TOKEN}"}
 #: GET routes that stay open whatever PDE_PROTECT_READS says (no plan data in them)
-OPEN_READS = {"/healthz", "/scenarios"}
+OPEN_READS = {"/healthz", "/scenarios", "/ui/config"}  # /ui/config: what the page needs before it has a token
 
 
 @pytest.fixture(scope="module")
