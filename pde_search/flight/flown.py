@@ -1,0 +1,57 @@
+"""What a plan will really fly: the flight model's trajectory of its flight plan, and the
+looks the camera takes along it.
+
+The mission starts the camera on a timer of dt when the first leg starts (t0, see
+:mod:`pde_search.flight.mission`), so photo k is taken at ``t0 + k dt`` (k = 1, 2, ...; as
+in the paper, none at the start) for as long as the mission flies, and at most the
+sortie's N looks (its time budget N dt). Each photo is a look at the vehicle's predicted
+position, facing its predicted heading (the camera looks forward along the vehicle's
+yaw), at the plan's altitude; its time after the person was last seen is
+``problem.t_start_s + k dt`` (``t_start_s`` is t0 after last seen).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.looks import Looks
+from .trajectory import FlightPlan, Trajectory, predict
+from .vehicle import ArduCopter, Vehicle
+
+
+def camera_times(duration_s: float, dt_s: float, max_looks: int) -> np.ndarray:
+    """Photo times after t0 (s): k dt for k = 1..max_looks while k dt <= duration_s."""
+    n = min(int(max_looks), int(np.floor(duration_s / dt_s + 1e-9)))
+    return np.arange(1, max(n, 0) + 1, dtype=np.float64) * dt_s
+
+
+@dataclass(frozen=True, eq=False)
+class FlownPrediction:
+    """A flight plan, its predicted trajectory and the looks taken on it.
+
+    look_times_s: photo times after t0 (s); looks: those photos as :class:`Looks`
+    (``t_s`` after last seen).
+    """
+
+    plan: FlightPlan
+    trajectory: Trajectory
+    look_times_s: np.ndarray
+    looks: Looks
+
+    @property
+    def duration_s(self) -> float:
+        """t0 to the last waypoint reached (s)."""
+        return self.trajectory.duration_s
+
+
+def predict_flight(problem, plan: FlightPlan, vehicle: Vehicle | None = None, *, vehicle_index: int = 0
+                   ) -> FlownPrediction:
+    """The trajectory of ``plan`` flown by ``vehicle`` (default ArduCopter) and the looks of
+    ``problem``'s camera on it (at most ``problem.looks``, every ``problem.dt_s``)."""
+    trajectory = predict(plan, vehicle if vehicle is not None else ArduCopter())
+    t = camera_times(trajectory.duration_s, problem.dt_s, problem.looks)
+    poses = trajectory.sample(t)
+    looks = Looks.from_poses(poses.x_m, poses.y_m, poses.psi_rad, problem.t_start_s + t, camera=problem.camera,
+                             altitude_m=plan.altitude_m, vehicle=vehicle_index)
+    return FlownPrediction(plan, trajectory, t, looks)
