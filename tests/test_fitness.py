@@ -1,4 +1,5 @@
-"""Fast evaluator vs the reference oracle, and analytic checks of the fitness (SPEC section 4)."""
+"""Fast evaluator vs the reference oracle on the paper's paths, and analytic checks of the fitness
+(SPEC section 4). General looks (several sensors, a fixed set, injected bugs): tests/test_sweep.py."""
 import math
 import subprocess
 import sys
@@ -53,10 +54,16 @@ def problems(draw):
 @given(problem=problems(), seed=st.integers(0, 2**32 - 1))
 def test_fast_equals_reference(problem, seed):
     rng = np.random.default_rng(seed)
-    path = Path.from_genes(problem, random_genes(problem, rng))
-    fast = FastEvaluator(problem).curve(path.xs, path.ys, path.psis)
+    genes = random_genes(problem, rng)
+    path = Path.from_genes(problem, genes)
+    ev = FastEvaluator(problem)
+    fast = ev.curve(path.xs, path.ys, path.psis)
     ref = reference_curve(problem, path.xs, path.ys, path.psis)
     np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-9)
+    # J by the run sweep, as the optimisers get it (one path, and decoded in the parallel kernel)
+    j = ev.path_fitness(path.xs, path.ys, path.psis)
+    assert j == pytest.approx(ref[-1], abs=1e-9)
+    assert ev.population_fitness(genes[None, :])[0] == j
     # a probability curve: within [0, 1], nondecreasing
     assert np.all(fast >= 0) and np.all(fast <= 1 + 1e-12)
     assert np.all(np.diff(fast) >= -1e-15)
