@@ -8,6 +8,10 @@ import time
 
 from .errors import InvalidParameter
 
+#: the optimisers' names, as registered in ``pde_search.optimizers.ALGORITHMS``; listed here so that
+#: ``--help`` and ``scenarios`` start without importing numba (tests/test_cli.py checks they agree)
+ALGORITHM_NAMES = ("de", "expanding_square", "ga", "gsk", "gwo", "parallel_track", "pde", "pde_seeded", "pso")
+
 
 class ProgressBar:
     """A one-line progress bar on stderr: iteration, best detection probability."""
@@ -41,6 +45,8 @@ def _cmd_plan(args) -> int:
 
     preset = get_preset(args.scenario)
     problem = preset.problem(sigma_fraction=args.sigma_fraction, cell_m=args.cell_m)
+    if args.looks is not None:
+        problem = problem.with_(looks=args.looks)
     bar = None if args.quiet else ProgressBar()
     plan = make_plan(problem, preset.frame, algorithm=args.algorithm, population=args.population,
                      iterations=args.iterations, seed=args.seed, callback=bar, threads=args.threads)
@@ -89,7 +95,6 @@ def _cmd_export(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .optimizers import ALGORITHMS
     from .presets import PRESETS
 
     ap = argparse.ArgumentParser(prog="pde-search", description=__doc__)
@@ -99,11 +104,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", required=True, choices=list(PRESETS), help="paper scenario 1..6 or 'experiment'")
     p.add_argument("--sigma-fraction", type=float, default=None,
                    help="initial belief sigma as a fraction of the map side (default 0.5; experiment 0.25)")
-    p.add_argument("--algorithm", default="pde", choices=sorted(ALGORITHMS))
+    p.add_argument("--algorithm", default="pde", choices=ALGORITHM_NAMES)
     p.add_argument("--population", type=int, default=500)
     p.add_argument("--iterations", type=int, default=100)
     p.add_argument("--seed", type=int, default=None, help="random seed (recorded in the plan; random if omitted)")
     p.add_argument("--cell-m", type=float, default=1.0, help="grid cell side in metres (default 1)")
+    p.add_argument("--looks", type=int, default=None,
+                   help="number of looks N, overriding the preset's (e.g. 1500 for a 25-minute sortie at 1 s)")
     p.add_argument("--threads", type=int, default=None, help="planner threads (default: all cores)")
     p.add_argument("--out", required=True, help="output GeoJSON file, or - for stdout")
     p.add_argument("--compact", action="store_true", help="write JSON without indentation")

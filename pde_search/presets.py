@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from .model.camera import Camera
 from .errors import InvalidParameter
-from .geo import LocalFrame
 from .model.problem import Problem
+
+if TYPE_CHECKING:  # pyproj is imported only when a frame is needed (not by `pde-search scenarios`)
+    from .geo import LocalFrame
 
 SCENARIO_SW_CORNER = (21.0500, 105.7700)  # (lat, lon) of local (0, 0) for scenarios 1-6
 EXPERIMENT_LKP = (21.0528321, 105.7764591)  # (lat, lon) of the last known position (50, 70)
@@ -56,7 +59,9 @@ class Preset:
         )
 
     @property
-    def frame(self) -> LocalFrame:
+    def frame(self) -> "LocalFrame":
+        from .geo import LocalFrame
+
         return LocalFrame(self.anchor[0], self.anchor[1], self.anchor_xy)
 
     def summary(self) -> dict:

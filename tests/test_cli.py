@@ -59,3 +59,36 @@ def test_scenarios_lists_the_presets():
     for name in PRESETS:
         assert name in r.stdout
     assert len(json.loads(run("scenarios", "--json").stdout)) == len(PRESETS)
+
+
+def test_looks_overrides_the_presets_number_of_looks(tmp_path: Path):
+    out = tmp_path / "p.geojson"
+    run("plan", "--scenario", "6", "--looks", "400", "--population", "4", "--iterations", "0", "--seed", "3",
+        "--out", str(out), "--quiet")
+    doc = json.loads(out.read_text())
+    assert doc["plan"]["problem"]["looks"] == 400
+    assert len(doc["plan"]["cumulative_detection"]) == 400
+    r = run("plan", "--scenario", "1", "--looks", "0", "--out", str(tmp_path / "x"), check=False)
+    assert r.returncode == 2 and "invalid looks" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_help_and_scenarios_start_without_numba_or_pyproj():
+    """The commands that plan nothing import neither the planner's compiler nor the projection library."""
+    code = ("import sys, contextlib, io\n"
+            "from pde_search import cli\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    cli.main(['scenarios', '--json'])\n"
+            "    try:\n"
+            "        cli.main(['--help'])\n"
+            "    except SystemExit:\n"
+            "        pass\n"
+            "print(sorted(m for m in ('numba', 'pyproj', 'numpy', 'app') if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_cli_lists_every_registered_algorithm():
+    from pde_search.cli import ALGORITHM_NAMES
+    from pde_search.optimizers import ALGORITHMS
+
+    assert sorted(ALGORITHM_NAMES) == sorted(ALGORITHMS)

@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ..errors import InvalidParameter
+
+if TYPE_CHECKING:  # numpy only where an array is made: `pde-search scenarios` starts without it
+    import numpy as np
 
 
 @dataclass(frozen=True)
@@ -94,13 +96,15 @@ def footprint_shape(camera: Camera, altitude_m: float) -> FootprintShape:
     return FootprintShape(d1, d2, w1, w2, delta1, delta2, r1, r2, area)
 
 
-def footprint_polygon(shape: FootprintShape, x: float, y: float, psi: float) -> np.ndarray:
+def footprint_polygon(shape: FootprintShape, x: float, y: float, psi: float) -> "np.ndarray":
     """Vertices A, B, C, D (eq. 5) as a (4, 2) array, counter-clockwise, not closed.
 
     (x, y): UAV position (m); psi: heading, radians counter-clockwise from east.
     """
     angles = (psi - shape.delta1, psi - shape.delta2, psi + shape.delta2, psi + shape.delta1)
     radii = (shape.r1, shape.r2, shape.r2, shape.r1)
+    import numpy as np
+
     return np.array([[x + r * math.cos(t), y + r * math.sin(t)] for r, t in zip(radii, angles)])
 
 
