@@ -77,3 +77,25 @@ def test_optimisation_beats_the_initial_population(experiment):
     assert res.fitness > random_best
     assert 0 < res.fitness < 1
     assert res.curve[-1] == res.fitness
+
+
+@pytest.mark.parametrize("force_one_gene", [False, True])
+def test_fused_trial_is_the_numpy_expression_bit_for_bit(force_one_gene):
+    """rand1_bin_trial's parallel kernel reproduces where(take, U_r1 + F (U_r2 - U_r3), U), clipped,
+    drawing the same random numbers in the same order."""
+    from pde_search.optimizers.pde import distinct_partners, rand1_bin_trial
+
+    pop = np.random.default_rng(1).uniform(-5, 20, size=(40, 24))
+    lower, upper = np.tile([0.0, -np.pi], 12), np.tile([15.0, np.pi], 12)
+    rng = np.random.default_rng(3)
+    n, d = pop.shape
+    r = distinct_partners(rng, n)
+    f = rng.uniform(0.1, 0.4, size=(n, d))
+    mutant = pop[r[:, 0]] + f * (pop[r[:, 1]] - pop[r[:, 2]])
+    take = rng.random((n, d)) <= 0.9
+    if force_one_gene:
+        take[np.arange(n), rng.integers(0, d, size=n)] = True
+    expected = np.clip(np.where(take, mutant, pop), lower, upper)
+    got = rand1_bin_trial(np.random.default_rng(3), pop, (0.1, 0.4), 0.9, force_one_gene, lower=lower, upper=upper)
+    assert got.tobytes() == expected.tobytes()
+    assert not np.array_equal(got, np.clip(pop, lower, upper))  # some genes did change

@@ -90,8 +90,8 @@ class CartesianDE(Optimizer):
         self.fitness = self.evaluate_coords(self.coords)
 
     def step(self) -> None:
-        trial = rand1_bin_trial(self.rng, self.coords, self.f_range, self.crossover, force_one_gene=True)
-        trial = np.clip(trial, self.coord_lower, self.coord_upper)
+        trial = rand1_bin_trial(self.rng, self.coords, self.f_range, self.crossover, force_one_gene=True,
+                                lower=self.coord_lower, upper=self.coord_upper)
         trial_fitness = self.evaluate_coords(trial)
         better = trial_fitness > self.fitness
         self.coords[better] = trial[better]
