@@ -32,8 +32,9 @@ from .sweep import fixed_set, looks_j, new_workspace, no_fixed, prefix_sums, run
 @nb.njit(cache=True, parallel=True)
 def _population_fitness(n_chunks, genes, dargs, t_start, dt, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
                         run_cap, out):
-    """J(A + looks of each gene row) into ``out``; one workspace per chunk, rows interleaved
-    over the chunks so that slow and fast paths spread evenly over the threads."""
+    """J(A + looks of each gene row) into ``out``. One workspace per chunk; rows interleaved over
+    the chunks and chunks handed out one at a time (numba's parallel chunk size 1, set by the
+    caller), so that slow and fast paths, and a thread the machine preempts, spread evenly."""
     n_pop = genes.shape[0]
     n = genes.shape[1] // 2
     nx = mass_x.shape[0]
@@ -50,14 +51,18 @@ def _population_fitness(n_chunks, genes, dargs, t_start, dt, geom, p_d, mass_x, 
         for k in range(n):  # look k + 1 at t_start + (k + 1) dt, as path_looks
             t[k] = t_start + (k + 1.0) * dt
         for p in range(c, n_pop, n_chunks):
-            decode_into(genes[p], dargs[0], dargs[1], dargs[2], dargs[3], dargs[4], dargs[5], dargs[6], dargs[7],
-                        xs, ys, psis)
+            decode_into(genes[p], dargs[0], dargs[1], dargs[2], dargs[3], dargs[4], dargs[5], dargs[6],
+                        dargs[7], xs, ys, psis)
             for k in range(n):
                 x[k] = xs[k + 1]
                 y[k] = ys[k + 1]
                 psi[k] = psis[k + 1]
             out[p] = looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws)
     return out
+
+
+#: chunks per thread in :func:`_population_fitness`
+CHUNKS_PER_THREAD = 4
 
 
 class FastEvaluator:
@@ -142,7 +147,13 @@ class FastEvaluator:
         genes = np.ascontiguousarray(genes, dtype=np.float64)
         out = np.empty(genes.shape[0])
         if genes.shape[0]:
-            _population_fitness(min(genes.shape[0], nb.get_num_threads()), genes, self.dargs, self.t_start, self.dt, self.geom, self.p_d, self.mass_x, self.cum_x,
-                                self.mass_y, self.cell, self.vx, self.vy, self.fixed, self.run_cap, out)
+            chunksize = nb.set_parallel_chunksize(1)  # chunks handed out one at a time
+            try:
+                n_chunks = min(genes.shape[0], CHUNKS_PER_THREAD * nb.get_num_threads())
+                _population_fitness(n_chunks, genes, self.dargs, self.t_start, self.dt, self.geom, self.p_d,
+                                    self.mass_x, self.cum_x, self.mass_y, self.cell, self.vx, self.vy, self.fixed,
+                                    self.run_cap, out)
+            finally:
+                nb.set_parallel_chunksize(chunksize)
         self.evaluations += genes.shape[0]
         return out

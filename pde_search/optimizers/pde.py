@@ -21,25 +21,40 @@ def distinct_partners(rng: np.random.Generator, n: int, k: int = 3) -> np.ndarra
         idx[bad] = rng.integers(0, n, size=int(bad.sum()))
 
 
-@nb.njit(cache=True, parallel=True)
-def _trial(pop, r, u_f, f_low, f_span, u_cr, crossover, j_rand, lower, upper, clip, out):
-    """out = where(take, pop[r0] + F (pop[r1] - pop[r2]), pop), clipped; F = f_low + f_span u_f,
+@nb.njit(cache=True)
+def _trial_row(i, pop, r, u_f, f_low, f_span, u_cr, crossover, j_rand, lower, upper, clip, out):
+    """Row i of out = where(take, pop[r0] + F (pop[r1] - pop[r2]), pop), clipped; F = f_low + f_span u_f,
     take = u_cr <= crossover or the gene j_rand[i] (-1: none). The numpy expression's operations
-    in the same order, so the result is the same bit for bit, on any number of threads."""
-    n, d = pop.shape
-    for i in nb.prange(n):
-        a = r[i, 0]
-        b = r[i, 1]
-        c = r[i, 2]
-        for g in range(d):
-            if u_cr[i, g] <= crossover or g == j_rand[i]:
-                v = pop[a, g] + (f_low + f_span * u_f[i, g]) * (pop[b, g] - pop[c, g])
-            else:
-                v = pop[i, g]
-            if clip:
-                v = min(max(v, lower[g]), upper[g])
-            out[i, g] = v
+    in the same order, so the result is the same bit for bit."""
+    a = r[i, 0]
+    b = r[i, 1]
+    c = r[i, 2]
+    for g in range(pop.shape[1]):
+        if u_cr[i, g] <= crossover or g == j_rand[i]:
+            v = pop[a, g] + (f_low + f_span * u_f[i, g]) * (pop[b, g] - pop[c, g])
+        else:
+            v = pop[i, g]
+        if clip:
+            v = min(max(v, lower[g]), upper[g])
+        out[i, g] = v
+
+
+@nb.njit(cache=True)
+def _trial_serial(pop, r, u_f, f_low, f_span, u_cr, crossover, j_rand, lower, upper, clip, out):
+    for i in range(pop.shape[0]):
+        _trial_row(i, pop, r, u_f, f_low, f_span, u_cr, crossover, j_rand, lower, upper, clip, out)
     return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _trial_parallel(pop, r, u_f, f_low, f_span, u_cr, crossover, j_rand, lower, upper, clip, out):
+    for i in nb.prange(pop.shape[0]):
+        _trial_row(i, pop, r, u_f, f_low, f_span, u_cr, crossover, j_rand, lower, upper, clip, out)
+    return out
+
+
+#: genes from which the trial is built on all threads (below, starting the threads costs more)
+PARALLEL_TRIAL_GENES = 200_000
 
 
 def rand1_bin_trial(rng: np.random.Generator, pop: np.ndarray, f_range: tuple[float, float], crossover: float,
@@ -51,7 +66,7 @@ def rand1_bin_trial(rng: np.random.Generator, pop: np.ndarray, f_range: tuple[fl
     the mutant with probability ``crossover`` (and one random gene always, when
     ``force_one_gene``, as in Storn & Price). Random numbers are drawn in this order:
     partners, F, crossover, the forced gene; the arithmetic runs in one parallel pass
-    (:func:`_trial`), which for a 1,500-look sortie is 10x faster than the numpy expression
+    (:func:`_trial_row`), which for a 1,500-look sortie is 10x faster than the numpy expression
     ``np.where(take, pop[r0] + F (pop[r1] - pop[r2]), pop)`` it reproduces bit for bit.
     """
     n, d = pop.shape
@@ -62,7 +77,8 @@ def rand1_bin_trial(rng: np.random.Generator, pop: np.ndarray, f_range: tuple[fl
     clip = lower is not None
     bounds = (np.ascontiguousarray(lower, dtype=np.float64), np.ascontiguousarray(upper, dtype=np.float64)) if clip \
         else (np.zeros(d), np.zeros(d))
-    return _trial(np.ascontiguousarray(pop, dtype=np.float64), r, u_f, float(f_range[0]),
+    kernel = _trial_parallel if n * d >= PARALLEL_TRIAL_GENES else _trial_serial
+    return kernel(np.ascontiguousarray(pop, dtype=np.float64), r, u_f, float(f_range[0]),
                   float(f_range[1]) - float(f_range[0]), u_cr, float(crossover), j_rand, *bounds, clip,
                   np.empty((n, d)))
 
