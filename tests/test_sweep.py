@@ -225,7 +225,7 @@ def test_the_comparison_catches_an_overlap_counted_once_in_the_sweep_itself():
     def poisoned(problem, looks):
         b = Belief(problem)
         ws = new_workspace(len(looks), b.nx, b.ny, 1)
-        _, _, _, _, _, _, _, _, _, _, _, _, qpow, om, state, _, _, _ = ws
+        qpow, om, state = ws[12], ws[13], ws[14]
         q = 1.0 - looks.p_d[0]
         qpow[1:] = q
         om[1:] = 1.0 - q

@@ -102,7 +102,10 @@ def new_workspace(n_looks, nx, ny, run_cap):
     rl = np.empty(max(run_cap, 1), np.int64)  # candidate runs of each live look, row by row
     rh = np.empty(max(run_cap, 1), np.int64)
     rb = np.empty(n, np.int64)  # where each live look's runs start in rl, rh
-    return F, j0, j1, order, active, bucket, dcount, dcert, dlog, bits, lq, isq, qpow, om, state, rl, rh, rb
+    act_o = np.empty(n, np.int64)  # per active look: rb - j0
+    act_j1 = np.empty(n, np.int64)  # per active look: its last row
+    return (F, j0, j1, order, active, bucket, dcount, dcert, dlog, bits, lq, isq, qpow, om, state, rl, rh, rb, act_o,
+            act_j1)
 
 
 @nb.njit(cache=True)
@@ -178,7 +181,7 @@ def _look_runs_into(F, k, j0, j1, cell, nx, RL, RH, b):
 @nb.njit(cache=True)
 def looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws):
     """J(A + looks) by the run sweep (see the module docstring for the arguments)."""
-    F, J0, J1, order, active, bucket, dcount, dcert, dlog, bits, lq, isq, qpow, om, state, RL, RH, RB = ws
+    F, J0, J1, order, active, bucket, dcount, dcert, dlog, bits, lq, isq, qpow, om, state, RL, RH, RB, act_o, act_j1 = ws
     a_row0, a_nrows, a_start, a_col, a_w, a_s, j_fixed = fixed
     nx = mass_x.shape[0]
     ny = mass_y.shape[0]
@@ -226,7 +229,10 @@ def looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
     nxt = 0
     for j in range(jmin, jmax + 1):
         while nxt < n_live and J0[order[nxt]] == j:
-            active[n_act] = order[nxt]
+            kk = order[nxt]
+            active[n_act] = kk
+            act_o[n_act] = RB[kk] - J0[kk]  # the look's run on row j is at RL[act_o + j]
+            act_j1[n_act] = J1[kk]
             n_act += 1
             nxt += 1
         if n_act == 0:
@@ -242,12 +248,15 @@ def looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
         wmax = -1
         for a in range(n_act):
             k = active[a]
-            if J1[k] > j:
+            o = act_o[a]
+            j1 = act_j1[a]
+            if j1 > j:
                 active[keep] = k
+                act_o[keep] = o
+                act_j1[keep] = j1
                 keep += 1
-            r = RB[k] + j - J0[k]
-            lo = RL[r]
-            hi = RH[r]
+            lo = RL[o + j]
+            hi = RH[o + j]
             if lo > hi:
                 continue
             runs += 1
