@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from pde_search import optimizers
 from pde_search.model.camera import Camera
+from pde_search.model.fitness import runs_per_look
 from pde_search.errors import InvalidParameter
 from pde_search.geo import LocalFrame
 from pde_search.presets import get_preset
@@ -103,12 +104,16 @@ def effective_budget(algorithm: str, population: int, iterations: int) -> tuple[
 
 
 def check_budget(problem: Problem, population: int, iterations: int, settings: Settings) -> None:
-    """Refuse work that would run for hours: looks x population x (iterations+1) x cells per footprint."""
-    cells = problem.footprint.area_m2 / problem.cell_m**2
-    per_iteration = problem.looks * population * cells
+    """Refuse work that would run for hours: looks x population x (iterations+1) x runs per look.
+
+    The evaluator's work is proportional to runs (a look's covered cells on one grid row), about
+    the footprint's extent across the rows / cell per look (``runs_per_look``), not to its cells.
+    """
+    rows = runs_per_look(problem)
+    per_iteration = problem.looks * population * rows
     total = per_iteration * (iterations + 1)
-    what = (f"looks {problem.looks} x population {population} x (iterations {iterations} + 1) x cells per "
-            f"footprint {cells:.1f} = {total:.3g}")
+    what = (f"looks {problem.looks} x population {population} x (iterations {iterations} + 1) x runs per look "
+            f"{rows:.1f} = {total:.3g}")
     if total > settings.compute_budget:
         raise RequestInvalid([error(
             ("body", "optimizer"),
@@ -118,8 +123,8 @@ def check_budget(problem: Problem, population: int, iterations: int, settings: S
     if per_iteration > settings.iteration_budget:
         raise RequestInvalid([error(
             ("body", "optimizer", "population"),
-            f"compute budget of one iteration exceeded: looks {problem.looks} x population {population} x cells "
-            f"per footprint {cells:.1f} = {per_iteration:.3g} > {settings.iteration_budget:.3g} "
+            f"compute budget of one iteration exceeded: looks {problem.looks} x population {population} x runs "
+            f"per look {rows:.1f} = {per_iteration:.3g} > {settings.iteration_budget:.3g} "
             "(PDE_ITERATION_BUDGET); use a smaller population, fewer looks or a coarser grid.cell_m",
             "budget_exceeded")])
 

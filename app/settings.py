@@ -42,11 +42,12 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(64 * 1024, ge=1, description="largest accepted request body (bytes) -> 413")
     compute_budget: float = Field(
         2.0e10, gt=0,
-        description="largest looks x population x (iterations + 1) x cells per footprint accepted (-> 422)",
+        description="largest looks x population x (iterations + 1) x runs per look accepted (-> 422); a run is "
+        "a look's covered cells on one grid row, about (footprint extent across rows) / cell per look",
     )
     iteration_budget: float = Field(
         2.0e9, gt=0,
-        description="largest looks x population x cells per footprint of one iteration (-> 422); keeps "
+        description="largest looks x population x runs per look of one iteration (-> 422); keeps "
         "every iteration far shorter than the lease",
     )
     log_level: str = "info"

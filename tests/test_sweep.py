@@ -237,3 +237,19 @@ def test_the_comparison_catches_an_overlap_counted_once_in_the_sweep_itself():
     with pytest.raises(NoSuchExample):  # control: the same kernel, not poisoned
         find(scenes(one_sensor=True), disagrees(lambda p, lk: FastEvaluator(p).looks_fitness(lk)),
              settings=settings(FIND, max_examples=30))
+
+
+def test_runs_per_look_estimates_the_runs_of_a_look():
+    """The budget's cost model (app check_budget): runs per look ~ max(depth, far edge) / cell + 1."""
+    from pde_search.model.fitness import runs_per_look
+    from pde_search.presets import get_preset
+
+    rng = np.random.default_rng(0)
+    for cell in (1.0, 0.5, 0.25):
+        problem = get_preset("6").problem(cell_m=cell)
+        b = Belief(problem)
+        n = 200
+        looks = Looks.from_poses(rng.uniform(200, 1800, n), rng.uniform(200, 1800, n), rng.uniform(-np.pi, np.pi, n),
+                                 np.zeros(n), camera=problem.camera, altitude_m=problem.altitude_m)
+        runs = len(look_runs(looks.x_m, looks.y_m, looks.psi_rad, looks.t_s, looks.geom, cell, b.nx, b.ny, 0.0, 0.0)[2])
+        assert runs / n <= runs_per_look(problem) <= 1.5 * runs / n

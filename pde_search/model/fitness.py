@@ -65,6 +65,14 @@ def _population_fitness(n_chunks, genes, dargs, t_start, dt, geom, p_d, mass_x, 
 CHUNKS_PER_THREAD = 4
 
 
+def runs_per_look(problem: Problem) -> float:
+    """About how many runs (grid rows) one look's footprint spans: the wider of its depth d2 - d1
+    and its far edge w2, in cells, plus one. The cost of one J is proportional to looks x this
+    (the per-look setup and the decoding add a little per look, whatever the cell size)."""
+    fp = problem.footprint
+    return max(fp.d2 - fp.d1, fp.w2) / problem.cell_m + 1.0
+
+
 class FastEvaluator:
     """Fitness of looks and paths of one problem; J in [0, 1].
 

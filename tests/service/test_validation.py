@@ -157,8 +157,8 @@ def test_budget_message_says_the_budget(api):
     r = client.post("/plans", json={"scenario": "6", "optimizer": {"population": 10_000, "iterations": 1000}})
     msg = r.json()["detail"][0]["msg"]
     assert "budget" in msg and "2e+10" in msg and "PDE_COMPUTE_BUDGET" in msg
-    # 200 looks x 10000 x 1001 x 981.02 cells at 15 m
-    assert "1.96e+12" in msg
+    # 200 looks x 10000 x 1001 x 51.35 runs per look (far edge 50.35 m at 15 m, 1 m cells, plus one)
+    assert "runs per look 51.3" in msg and "1.03e+11" in msg
 
 
 def test_invalid_json_is_a_422(api):
