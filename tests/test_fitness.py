@@ -137,9 +137,10 @@ def test_halving_cell_size_changes_j_little():
 
 
 def test_large_map_does_not_allocate_full_map_array():
-    """A 20 km x 20 km area at 1 m cells: 4e8 cells (3.2 GB as float64) must not be allocated."""
+    """A 20 km x 20 km area at 1 m cells: 4e8 cells (3.2 GB as float64, 0.4 GB as a byte mask) must not be
+    allocated; the process (numpy, numba, the kernels) peaks near 160 MB."""
     code = r"""
-import resource, numpy as np
+import numpy as np
 from pde_search.model.problem import Problem
 from pde_search.model.fitness import FastEvaluator
 from pde_search.model.path import Path
@@ -151,8 +152,9 @@ rng = np.random.default_rng(0)
 g = rng.uniform(np.tile([0, -np.pi], 200), np.tile([15, np.pi], 200), size=(16, 400))
 j = ev.population_fitness(g)
 assert (j > 0).all()
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+# this process's own peak (ru_maxrss of a forked child starts at its parent's peak)
+print([int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:")][0])
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     max_rss_kb = int(out.stdout.strip().splitlines()[-1])
-    assert max_rss_kb < 600_000, f"peak RSS {max_rss_kb} kB"
+    assert max_rss_kb < 350_000, f"peak RSS {max_rss_kb} kB"
