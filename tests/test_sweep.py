@@ -253,3 +253,25 @@ def test_runs_per_look_estimates_the_runs_of_a_look():
                                  np.zeros(n), camera=problem.camera, altitude_m=problem.altitude_m)
         runs = len(look_runs(looks.x_m, looks.y_m, looks.psi_rad, looks.t_s, looks.geom, cell, b.nx, b.ny, 0.0, 0.0)[2])
         assert runs / n <= runs_per_look(problem) <= 1.5 * runs / n
+
+
+def test_looks_the_drift_took_beyond_reach_are_not_decoded_and_change_nothing():
+    """A long sortie after a target walking fast: the later looks can cover no cell whatever the path."""
+    from pde_search.model.fitness import reachable_looks
+
+    problem = Problem(width_m=60, height_m=40, cell_m=1.0, start_xy=(30.0, 20.0), mu0_xy=(30.0, 20.0), sigma_m=15.0,
+                      target_velocity_xy_mps=(-2.0, 1.0), looks=120, altitude_m=6.5, rho_max_m=4, dt_s=1.0)
+    n = reachable_looks(problem)
+    assert 0 < n < problem.looks
+    genes = uniform_genes(problem, np.random.default_rng(4), 6)
+    ev = FastEvaluator(problem)
+    j = ev.population_fitness(genes)
+    belief = Belief(problem)
+    for g, jj in zip(genes, j):
+        p = Path.from_genes(problem, g)
+        looks = path_looks(problem, p.xs, p.ys, p.psis)
+        assert jj == ev.looks_fitness(looks)  # all 120 looks, bit for bit
+        assert jj == pytest.approx(reference_j(belief, looks), abs=TOL)
+        later = looks.take(np.arange(n, problem.looks))
+        assert ev.looks_fitness(later) == 0.0 and jj > 0
+    assert reachable_looks(problem.with_(target_velocity_xy_mps=(0.0, 0.0))) == problem.looks

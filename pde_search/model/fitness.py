@@ -30,13 +30,14 @@ from .sweep import fixed_set, looks_j, new_workspace, no_fixed, prefix_sums, run
 
 
 @nb.njit(cache=True, parallel=True)
-def _population_fitness(n_chunks, genes, dargs, t_start, dt, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
+def _population_fitness(n_chunks, n, genes, dargs, t_start, dt, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
                         run_cap, out):
-    """J(A + looks of each gene row) into ``out``. One workspace per chunk; rows interleaved over
-    the chunks and chunks handed out one at a time (numba's parallel chunk size 1, set by the
-    caller), so that slow and fast paths, and a thread the machine preempts, spread evenly."""
+    """J(A + looks of each gene row) into ``out``, decoding and evaluating the first n looks only
+    (the later ones can reach no cell, :func:`reachable_looks`). One workspace per chunk; rows
+    interleaved over the chunks and chunks handed out one at a time (numba's parallel chunk size
+    1, set by the caller), so that slow and fast paths, and a thread the machine preempts,
+    spread evenly."""
     n_pop = genes.shape[0]
-    n = genes.shape[1] // 2
     nx = mass_x.shape[0]
     ny = mass_y.shape[0]
     for c in nb.prange(n_chunks):
@@ -51,7 +52,7 @@ def _population_fitness(n_chunks, genes, dargs, t_start, dt, geom, p_d, mass_x, 
         for k in range(n):  # look k + 1 at t_start + (k + 1) dt, as path_looks
             t[k] = t_start + (k + 1.0) * dt
         for p in range(c, n_pop, n_chunks):
-            decode_into(genes[p], dargs[0], dargs[1], dargs[2], dargs[3], dargs[4], dargs[5], dargs[6],
+            decode_into(genes[p, :2 * n], dargs[0], dargs[1], dargs[2], dargs[3], dargs[4], dargs[5], dargs[6],
                         dargs[7], xs, ys, psis)
             for k in range(n):
                 x[k] = xs[k + 1]
@@ -63,6 +64,27 @@ def _population_fitness(n_chunks, genes, dargs, t_start, dt, geom, p_d, mass_x, 
 
 #: chunks per thread in :func:`_population_fitness`
 CHUNKS_PER_THREAD = 4
+
+
+def reachable_looks(problem: Problem) -> int:
+    """How many of the paper's looks (k = 1..N, at t_start + k dt) can cover a cell at all.
+
+    Waypoints stay in the area, footprints within max(r1, r2) of their waypoint; look k sees
+    the initial belief's grid moved back by the drift v t_k. Once that shift exceeds the area
+    plus the footprint's reach on either axis, no look at that time or later covers a cell,
+    whatever the path: they add nothing to J and need not be decoded.
+    """
+    fp = problem.footprint
+    reach = max(fp.r1, fp.r2) * (1.0 + 1e-9) + 1e-6 + problem.cell_m  # as runs.reaches_grid, with a cell to spare
+    nx, ny = problem.grid_shape
+    vx, vy = (float(v) for v in problem.target_velocity_xy_mps)
+    for k in range(1, problem.looks + 1):
+        t = problem.t_start_s + k * problem.dt_s
+        sx, sy = vx * t, vy * t
+        if (sx > problem.width_m + reach or -sx > nx * problem.cell_m + reach
+                or sy > problem.height_m + reach or -sy > ny * problem.cell_m + reach):
+            return k - 1
+    return problem.looks
 
 
 def runs_per_look(problem: Problem) -> float:
@@ -98,6 +120,7 @@ class FastEvaluator:
         self.dt = float(problem.dt_s)
         self.dargs = np.array(decode_args(problem), dtype=np.float64)
         self.run_cap = run_capacity(n, max(fp.r1, fp.r2), self.cell, len(self.mass_y))
+        self.n_reachable = reachable_looks(problem)
         self.fixed_looks = fixed if fixed is not None else Looks.empty()
         if len(self.fixed_looks):
             a = self.fixed_looks
@@ -158,9 +181,9 @@ class FastEvaluator:
             chunksize = nb.set_parallel_chunksize(1)  # chunks handed out one at a time
             try:
                 n_chunks = min(genes.shape[0], CHUNKS_PER_THREAD * nb.get_num_threads())
-                _population_fitness(n_chunks, genes, self.dargs, self.t_start, self.dt, self.geom, self.p_d,
-                                    self.mass_x, self.cum_x, self.mass_y, self.cell, self.vx, self.vy, self.fixed,
-                                    self.run_cap, out)
+                _population_fitness(n_chunks, self.n_reachable, genes, self.dargs, self.t_start, self.dt, self.geom,
+                                    self.p_d, self.mass_x, self.cum_x, self.mass_y, self.cell, self.vx, self.vy,
+                                    self.fixed, self.run_cap, out)
             finally:
                 nb.set_parallel_chunksize(chunksize)
         self.evaluations += genes.shape[0]

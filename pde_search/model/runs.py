@@ -33,7 +33,10 @@ Per-look table ``F`` (float64, ``LOOK_F`` columns), written by :func:`prepare_lo
   0 sx, 1 sy: the drift v t (m); 2-5 vertex x, 6-9 vertex y of A, B, C, D (m);
   10-13 left lines PL_e, 14-17 SL_e (u = PL + (py - ay) SL; -inf, 0 for other edges);
   18-21 right lines PR_e, 22-25 SR_e (-u, so that min u = -max(-u)); 26-29 XF_e = ex for
-  horizontal edges (0 for others; the row passes when XF (py - ay) >= 0); 30 tolerance (cells).
+  horizontal edges (0 for others; the row passes when XF (py - ay) >= 0); 30 tolerance (cells);
+  31 1.0 when the polygon has two left edges, two right edges and no horizontal one (nearly
+  every footprint), then 32-37 the two left lines (ay, PL, SL) x 2 and 38-43 the two right
+  lines (ay, PR, SR) x 2, for :func:`run_ends_2x2`.
 """
 from __future__ import annotations
 
@@ -45,7 +48,7 @@ import numpy as np
 #: a run end whose crossing lies within this distance (m) of a cell centre is settled exactly
 TOL_M = 1e-7
 #: columns of the per-look table F
-LOOK_F = 31
+LOOK_F = 44
 
 
 @nb.njit(cache=True)
@@ -123,6 +126,23 @@ def prepare_look(x, y, psi, t, r1, delta1, r2, delta2, cell, ny, vx, vy, F, k):
         scale = max(scale, abs(ax - sx) + abs(ax))
     # crossings and rounded tests agree to ~10 ulp of the coordinates' scale
     F[k, 30] = (TOL_M + 1e-13 * (scale + r2)) / cell
+    n_left = 0
+    n_right = 0
+    for e in range(4):
+        ey = v[4 + (e + 1) % 4] - v[4 + e]
+        if ey < 0.0:
+            if n_left < 2:
+                F[k, 32 + 3 * n_left] = v[4 + e]
+                F[k, 33 + 3 * n_left] = F[k, 10 + e]
+                F[k, 34 + 3 * n_left] = F[k, 14 + e]
+            n_left += 1
+        elif ey > 0.0:
+            if n_right < 2:
+                F[k, 38 + 3 * n_right] = v[4 + e]
+                F[k, 39 + 3 * n_right] = F[k, 18 + e]
+                F[k, 40 + 3 * n_right] = F[k, 22 + e]
+            n_right += 1
+    F[k, 31] = 1.0 if (n_left == 2 and n_right == 2) else 0.0
     return j0, j1
 
 
@@ -143,6 +163,23 @@ def run_ends(py, nx, tol, ay0, ay1, ay2, ay3, pl0, pl1, pl2, pl3, sl0, sl1, sl2,
     right = -max(max(pr0 + d0 * sr0, pr1 + d1 * sr1), max(pr2 + d2 * sr2, pr3 + d3 * sr3))
     # a horizontal edge passes or fails the whole row; far apart crossings leave no cell
     ok = ((xf0 * d0 >= 0.0) & (xf1 * d1 >= 0.0)) & ((xf2 * d2 >= 0.0) & (xf3 * d3 >= 0.0)) & (left <= right + 1.0)
+    left = min(max(left, -1.5), nx + 0.5)
+    right = min(max(right, -1.5), nx + 0.5)
+    lo = max(int(math.ceil(left)), 0)
+    hi = min(int(math.floor(right)), nx - 1)
+    settle = ok & ((abs(left - math.floor(left + 0.5)) < tol) | (abs(right - math.floor(right + 0.5)) < tol))
+    lo = lo if ok else 1
+    hi = hi if ok else 0
+    return lo, hi, settle
+
+
+@nb.njit(cache=True, inline="always")
+def run_ends_2x2(py, nx, tol, al0, pl0, sl0, al1, pl1, sl1, ar0, pr0, sr0, ar1, pr1, sr1):
+    """:func:`run_ends` for a polygon of two left and two right edges (no horizontal edge): the
+    same lines and arithmetic, without the edges that cannot bound the row."""
+    left = max(pl0 + (py - al0) * sl0, pl1 + (py - al1) * sl1)
+    right = -max(pr0 + (py - ar0) * sr0, pr1 + (py - ar1) * sr1)
+    ok = left <= right + 1.0
     left = min(max(left, -1.5), nx + 0.5)
     right = min(max(right, -1.5), nx + 0.5)
     lo = max(int(math.ceil(left)), 0)

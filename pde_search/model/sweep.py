@@ -48,7 +48,7 @@ import numba as nb
 import numpy as np
 from numba.cpython.unsafe.numbers import trailing_zeros
 
-from .runs import LOOK_F, look_runs, prepare_look, reaches_grid, run_ends, settle_run
+from .runs import LOOK_F, look_runs, prepare_look, reaches_grid, run_ends, run_ends_2x2, settle_run
 
 
 @nb.njit(cache=True)
@@ -162,13 +162,24 @@ def _look_runs_into(F, k, j0, j1, cell, nx, RL, RH, b):
     sr0, sr1, sr2, sr3 = F[k, 22], F[k, 23], F[k, 24], F[k, 25]
     xf0, xf1, xf2, xf3 = F[k, 26], F[k, 27], F[k, 28], F[k, 29]
     any_settle = False
-    for j in range(j0, j1 + 1):
-        py = (j + 0.5) * cell + sy
-        lo, hi, settle = run_ends(py, nx, tol, ay0, ay1, ay2, ay3, pl0, pl1, pl2, pl3, sl0, sl1, sl2, sl3,
-                                  pr0, pr1, pr2, pr3, sr0, sr1, sr2, sr3, xf0, xf1, xf2, xf3)
-        RL[b + j - j0] = lo
-        RH[b + j - j0] = hi
-        any_settle |= settle
+    if F[k, 31] == 1.0:  # two left and two right edges (nearly every footprint)
+        al0, pl0_, sl0_, al1, pl1_, sl1_ = F[k, 32], F[k, 33], F[k, 34], F[k, 35], F[k, 36], F[k, 37]
+        ar0, pr0_, sr0_, ar1, pr1_, sr1_ = F[k, 38], F[k, 39], F[k, 40], F[k, 41], F[k, 42], F[k, 43]
+        for j in range(j0, j1 + 1):
+            py = (j + 0.5) * cell + sy
+            lo, hi, settle = run_ends_2x2(py, nx, tol, al0, pl0_, sl0_, al1, pl1_, sl1_, ar0, pr0_, sr0_, ar1, pr1_,
+                                          sr1_)
+            RL[b + j - j0] = lo
+            RH[b + j - j0] = hi
+            any_settle |= settle
+    else:
+        for j in range(j0, j1 + 1):
+            py = (j + 0.5) * cell + sy
+            lo, hi, settle = run_ends(py, nx, tol, ay0, ay1, ay2, ay3, pl0, pl1, pl2, pl3, sl0, sl1, sl2, sl3,
+                                      pr0, pr1, pr2, pr3, sr0, sr1, sr2, sr3, xf0, xf1, xf2, xf3)
+            RL[b + j - j0] = lo
+            RH[b + j - j0] = hi
+            any_settle |= settle
     if any_settle:  # rare: again, row by row, settling the ends that need it
         for j in range(j0, j1 + 1):
             py = (j + 0.5) * cell + sy
@@ -176,6 +187,81 @@ def _look_runs_into(F, k, j0, j1, cell, nx, RL, RH, b):
                                       pr0, pr1, pr2, pr3, sr0, sr1, sr2, sr3, xf0, xf1, xf2, xf3)
             if settle:
                 RL[b + j - j0], RH[b + j - j0] = settle_run(F, k, lo, hi, py, cell, nx)
+
+
+@nb.njit(cache=True)
+def _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, bits, dcount, om, cum_x, mass_y, nx):
+    """The row sweep of :func:`looks_j` for one P_D and no fixed set (the common case), without
+    the branches of the general loop: om[0] = 0 makes uncovered segments add nothing."""
+    one = np.uint64(1)
+    total = 0.0
+    n_act = 0
+    nxt = 0
+    for j in range(jmin, jmax + 1):
+        while nxt < n_live and J0[order[nxt]] == j:
+            k = order[nxt]
+            act_o[n_act] = RB[k] - J0[k]  # the look's run on row j is at RL[act_o + j]
+            act_j1[n_act] = J1[k]
+            n_act += 1
+            nxt += 1
+        if n_act == 0:
+            continue
+        keep = 0
+        runs = 0
+        wmin = nx
+        wmax = -1
+        f_lo = 0
+        f_e = 0
+        for a in range(n_act):
+            o = act_o[a]
+            j1 = act_j1[a]
+            if j1 > j:
+                act_o[keep] = o
+                act_j1[keep] = j1
+                keep += 1
+            lo = RL[o + j]
+            hi = RH[o + j]
+            if lo > hi:
+                continue
+            e = hi + 1
+            runs += 1
+            f_lo = lo
+            f_e = e
+            bits[lo >> 6] |= one << np.uint64(lo & 63)
+            bits[e >> 6] |= one << np.uint64(e & 63)
+            wmin = min(wmin, lo >> 6)
+            wmax = max(wmax, e >> 6)
+            dcount[lo] += 1
+            dcount[e] -= 1
+        n_act = keep
+        if runs == 0:
+            continue
+        if runs == 1:  # one run: no sweep
+            row = om[1] * (cum_x[f_e] - cum_x[f_lo])
+            bits[f_lo >> 6] = 0
+            bits[f_e >> 6] = 0
+            dcount[f_lo] = 0
+            dcount[f_e] = 0
+        else:
+            row = 0.0
+            cnt = 0
+            prev_c = 0.0
+            for w in range(wmin, wmax + 1):
+                word = bits[w]
+                if word == 0:
+                    continue
+                bits[w] = 0
+                base = w << 6
+                while word != 0:
+                    col = base + trailing_zeros(word)
+                    word &= word - one
+                    c = cum_x[col]
+                    row += om[cnt] * (c - prev_c)
+                    prev_c = c
+                    cnt += dcount[col]
+                    dcount[col] = 0
+        total += mass_y[j] * row
+    return total
 
 
 @nb.njit(cache=True)
@@ -223,6 +309,9 @@ def looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
         order[bucket[b]] = k
         bucket[b] += 1
     # ---- the row sweep
+    if not mixed and a_nrows == 0:  # the paper's case: one P_D, nothing fixed
+        return j_fixed + _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, bits, dcount, om,
+                                      cum_x, mass_y, nx)
     one = np.uint64(1)
     total = 0.0
     n_act = 0
