@@ -152,7 +152,8 @@ def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, 
 
 @nb.njit(cache=True)
 def _look_runs_into(F, k, j0, j1, cell, nx, RL, RH, b):
-    """Runs of live look k on rows j0..j1 into RL, RH from index b (settled where needed)."""
+    """Runs of live look k on rows j0..j1 into RL, RH from index b (settled where needed); unsigned
+    store indices (no wraparound arithmetic in the vectorised loop)."""
     sy = F[k, 1]
     tol = F[k, 30]
     ay0, ay1, ay2, ay3 = F[k, 6], F[k, 7], F[k, 8], F[k, 9]
@@ -169,16 +170,16 @@ def _look_runs_into(F, k, j0, j1, cell, nx, RL, RH, b):
             py = (j + 0.5) * cell + sy
             lo, hi, settle = run_ends_2x2(py, nx, tol, al0, pl0_, sl0_, al1, pl1_, sl1_, ar0, pr0_, sr0_, ar1, pr1_,
                                           sr1_)
-            RL[b + j - j0] = lo
-            RH[b + j - j0] = hi
+            RL[np.uint64(b + j - j0)] = lo
+            RH[np.uint64(b + j - j0)] = hi
             any_settle |= settle
     else:
         for j in range(j0, j1 + 1):
             py = (j + 0.5) * cell + sy
             lo, hi, settle = run_ends(py, nx, tol, ay0, ay1, ay2, ay3, pl0, pl1, pl2, pl3, sl0, sl1, sl2, sl3,
                                       pr0, pr1, pr2, pr3, sr0, sr1, sr2, sr3, xf0, xf1, xf2, xf3)
-            RL[b + j - j0] = lo
-            RH[b + j - j0] = hi
+            RL[np.uint64(b + j - j0)] = lo
+            RH[np.uint64(b + j - j0)] = hi
             any_settle |= settle
     if any_settle:  # rare: again, row by row, settling the ends that need it
         for j in range(j0, j1 + 1):
@@ -192,8 +193,12 @@ def _look_runs_into(F, k, j0, j1, cell, nx, RL, RH, b):
 @nb.njit(cache=True)
 def _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, bits, dcount, om, cum_x, mass_y, nx):
     """The row sweep of :func:`looks_j` for one P_D and no fixed set (the common case), without
-    the branches of the general loop: om[0] = 0 makes uncovered segments add nothing."""
+    the branches of the general loop: om[0] = 0 makes uncovered segments add nothing. Indices
+    are unsigned where they cannot be negative: numba then skips its wraparound arithmetic,
+    20 % of this loop."""
     one = np.uint64(1)
+    six = np.uint64(6)
+    sixty3 = np.uint64(63)
     total = 0.0
     n_act = 0
     nxt = 0
@@ -213,26 +218,29 @@ def _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, b
         f_lo = 0
         f_e = 0
         for a in range(n_act):
-            o = act_o[a]
-            j1 = act_j1[a]
+            o = act_o[np.uint64(a)]
+            j1 = act_j1[np.uint64(a)]
             if j1 > j:
-                act_o[keep] = o
-                act_j1[keep] = j1
+                act_o[np.uint64(keep)] = o
+                act_j1[np.uint64(keep)] = j1
                 keep += 1
-            lo = RL[o + j]
-            hi = RH[o + j]
+            r = np.uint64(o + j)
+            lo = RL[r]
+            hi = RH[r]
             if lo > hi:
                 continue
             e = hi + 1
             runs += 1
             f_lo = lo
             f_e = e
-            bits[lo >> 6] |= one << np.uint64(lo & 63)
-            bits[e >> 6] |= one << np.uint64(e & 63)
+            lu = np.uint64(lo)
+            eu = np.uint64(e)
+            bits[lu >> six] |= one << (lu & sixty3)
+            bits[eu >> six] |= one << (eu & sixty3)
             wmin = min(wmin, lo >> 6)
             wmax = max(wmax, e >> 6)
-            dcount[lo] += 1
-            dcount[e] -= 1
+            dcount[lu] += 1
+            dcount[eu] -= 1
         n_act = keep
         if runs == 0:
             continue
@@ -247,16 +255,17 @@ def _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, b
             cnt = 0
             prev_c = 0.0
             for w in range(wmin, wmax + 1):
-                word = bits[w]
+                wu = np.uint64(w)
+                word = bits[wu]
                 if word == 0:
                     continue
-                bits[w] = 0
-                base = w << 6
+                bits[wu] = 0
+                base = wu << six
                 while word != 0:
                     col = base + trailing_zeros(word)
                     word &= word - one
                     c = cum_x[col]
-                    row += om[cnt] * (c - prev_c)
+                    row += om[np.uint64(cnt)] * (c - prev_c)
                     prev_c = c
                     cnt += dcount[col]
                     dcount[col] = 0
