@@ -2,15 +2,24 @@
 
 Numba's on-disk cache (``cache=True``) is invalidated only when the file of a compiled
 function changes, not when a function it calls (and compiled into itself) changes in another
-file: after a partial update, a kernel could run stale machine code. So the cache lives in a
-directory named after a hash of this package's sources, unless ``NUMBA_CACHE_DIR`` is set.
+file: after a partial update, a kernel could run stale machine code. So, unless
+``NUMBA_CACHE_DIR`` is set, the cache lives in a directory named after a hash of this
+package's sources: ``pde_search/__pycache__/numba-<hash>`` (or ``~/.cache/pde-search/`` when
+the package directory is read-only). Directories of other source versions are removed
+once they are an hour old. ``NUMBA_CACHE_DIR`` is process-wide: other packages' numba
+caches then go there too.
 """
 from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import sys
+import time
 from pathlib import Path
+
+#: a cache directory of another source version is removed when untouched for this long (s)
+STALE_CACHE_S = 3600.0
 
 
 def _numba_cache_dir(root: Path | None = None) -> str:
@@ -20,10 +29,27 @@ def _numba_cache_dir(root: Path | None = None) -> str:
     for path in sorted(root.rglob("*.py")):
         digest.update(path.relative_to(root).as_posix().encode())
         digest.update(path.read_bytes())
-    return str(root / "__pycache__" / f"numba-{digest.hexdigest()[:12]}")
+    name = f"numba-{digest.hexdigest()[:12]}"
+    base = root / "__pycache__"
+    if not os.access(base if base.exists() else root, os.W_OK):
+        base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "pde-search"
+    return str(base / name)
+
+
+def _prune_stale(current: str, now: float | None = None) -> None:
+    """Remove sibling ``numba-*`` directories of other source versions untouched for STALE_CACHE_S."""
+    now = time.time() if now is None else now
+    here = Path(current)
+    try:
+        for other in here.parent.glob("numba-*"):
+            if other.name != here.name and now - other.stat().st_mtime > STALE_CACHE_S:
+                shutil.rmtree(other, ignore_errors=True)
+    except OSError:
+        pass
 
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
     os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
+    _prune_stale(os.environ["NUMBA_CACHE_DIR"])
     if "numba" in sys.modules:  # numba read its configuration already: tell it too
         sys.modules["numba"].config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]

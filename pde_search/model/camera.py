@@ -96,16 +96,36 @@ def footprint_shape(camera: Camera, altitude_m: float) -> FootprintShape:
     return FootprintShape(d1, d2, w1, w2, delta1, delta2, r1, r2, area)
 
 
+def footprint_corners(r1: float, delta1: float, r2: float, delta2: float, x: float, y: float,
+                      psi: float) -> tuple[tuple[float, float], ...]:
+    """Vertices A, B, C, D (eq. 5), counter-clockwise, of the footprint (r1, delta1, r2, delta2) of a
+    camera at nadir (x, y) facing psi (rad CCW from east).
+
+    Eq. 5 puts corner (r, +-delta) at ``x + r cos(psi +- delta)``; computed here as the nadir plus
+    the body-frame corner (r cos delta, +-r sin delta) turned by psi, which needs the sine and
+    cosine of psi only. Every evaluator uses exactly this arithmetic (the fast kernels in
+    :func:`pde_search.model.runs.footprint_vertices`), so they all see the same polygon.
+    """
+    c = math.cos(psi)
+    s = math.sin(psi)
+    f1 = r1 * math.cos(delta1)
+    l1 = r1 * math.sin(delta1)
+    f2 = r2 * math.cos(delta2)
+    l2 = r2 * math.sin(delta2)
+    return ((x + (f1 * c + l1 * s), y + (f1 * s - l1 * c)),
+            (x + (f2 * c + l2 * s), y + (f2 * s - l2 * c)),
+            (x + (f2 * c - l2 * s), y + (f2 * s + l2 * c)),
+            (x + (f1 * c - l1 * s), y + (f1 * s + l1 * c)))
+
+
 def footprint_polygon(shape: FootprintShape, x: float, y: float, psi: float) -> "np.ndarray":
     """Vertices A, B, C, D (eq. 5) as a (4, 2) array, counter-clockwise, not closed.
 
     (x, y): UAV position (m); psi: heading, radians counter-clockwise from east.
     """
-    angles = (psi - shape.delta1, psi - shape.delta2, psi + shape.delta2, psi + shape.delta1)
-    radii = (shape.r1, shape.r2, shape.r2, shape.r1)
     import numpy as np
 
-    return np.array([[x + r * math.cos(t), y + r * math.sin(t)] for r, t in zip(radii, angles)])
+    return np.array(footprint_corners(shape.r1, shape.delta1, shape.r2, shape.delta2, x, y, psi))
 
 
 def detection_probability(camera: Camera, altitude_m: float) -> float:

@@ -26,7 +26,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import InvalidParameter
-from .camera import Camera, FootprintShape, detection_probability, footprint_shape
+from .camera import Camera, FootprintShape, detection_probability, footprint_corners, footprint_shape
 
 #: columns of :attr:`Looks.geom`: the footprint shape in the nadir-centred polar form of eq. 5
 GEOM_COLUMNS = ("r1_m", "delta1_rad", "r2_m", "delta2_rad")
@@ -127,12 +127,11 @@ class Looks:
 
     # ------------------------------------------------------------ geometry
     def polygon(self, i: int) -> np.ndarray:
-        """Footprint of look ``i``: vertices A, B, C, D (eq. 5), (4, 2), counter-clockwise."""
-        r1, d1, r2, d2 = self.geom[i]
-        x, y, psi = self.x_m[i], self.y_m[i], self.psi_rad[i]
-        angles = (psi - d1, psi - d2, psi + d2, psi + d1)
-        radii = (r1, r2, r2, r1)
-        return np.array([[x + r * math.cos(a), y + r * math.sin(a)] for r, a in zip(radii, angles)])
+        """Footprint of look ``i``: vertices A, B, C, D (eq. 5), (4, 2), counter-clockwise
+        (:func:`pde_search.model.camera.footprint_corners`, the arithmetic every evaluator shares)."""
+        r1, d1, r2, d2 = (float(v) for v in self.geom[i])
+        return np.array(footprint_corners(r1, d1, r2, d2, float(self.x_m[i]), float(self.y_m[i]),
+                                          float(self.psi_rad[i])))
 
     # ------------------------------------------------------------ (de)serialise
     def to_dict(self) -> dict:

@@ -18,7 +18,7 @@ wherever a crossing is farther than ``TOL_M`` (1e-7 m) from every cell centre th
 are certain; otherwise (probability ~1e-6 per run end) both ends are settled by stepping
 with the exact test (:func:`settle_run`), which decides exactly as the reference does.
 
-Per look the setup is done once (:func:`prepare_look`): the polygon's vertices (the same
+Per look the setup is done once (:func:`prepare_looks`): the polygon's vertices (the same
 formula as :meth:`pde_search.model.looks.Looks.polygon`), the lines' constants and the rows
 it can reach; :func:`reaches_grid` first rejects, without trigonometry, looks whose
 footprint cannot reach the grid (after the drift, most looks of a long sortie may lie
@@ -29,7 +29,7 @@ All functions are numba ``@njit(cache=True)`` and take plain arrays and scalars,
 njit code can call them. The hot helpers take scalars only: a numba call that passes an
 array costs two atomic reference-count updates per array, more than the run itself.
 
-Per-look table ``F`` (float64, ``LOOK_F`` columns), written by :func:`prepare_look`:
+Per-look table ``F`` (float64, ``LOOK_F`` columns), written by :func:`prepare_looks`:
   0 sx, 1 sy: the drift v t (m); 2-5 vertex x, 6-9 vertex y of A, B, C, D (m);
   10-13 left lines PL_e, 14-17 SL_e (u = PL + (py - ay) SL; -inf, 0 for other edges);
   18-21 right lines PR_e, 22-25 SR_e (-u, so that min u = -max(-u)); 26-29 XF_e = ex for
@@ -52,14 +52,19 @@ LOOK_F = 44
 
 
 @nb.njit(cache=True)
-def footprint_vertices(x, y, psi, r1, delta1, r2, delta2):
-    """Corners A, B, C, D (counter-clockwise) of the footprint of a camera at nadir (x, y) facing
-    psi (rad, CCW from east), in the polar form of eq. 5; the same arithmetic as ``Looks.polygon``.
-    Returns (ax, bx, cx, dx, ay, by, cy, dy) in metres."""
-    return (x + r1 * math.cos(psi - delta1), x + r2 * math.cos(psi - delta2),
-            x + r2 * math.cos(psi + delta2), x + r1 * math.cos(psi + delta1),
-            y + r1 * math.sin(psi - delta1), y + r2 * math.sin(psi - delta2),
-            y + r2 * math.sin(psi + delta2), y + r1 * math.sin(psi + delta1))
+def body_corners(r1, delta1, r2, delta2):
+    """(f1, l1, f2, l2): the footprint's corners in the camera's frame, forward and left (m)."""
+    return r1 * math.cos(delta1), r1 * math.sin(delta1), r2 * math.cos(delta2), r2 * math.sin(delta2)
+
+
+@nb.njit(cache=True)
+def footprint_vertices(x, y, c, s, f1, l1, f2, l2):
+    """Corners A, B, C, D (counter-clockwise) of a footprint with body corners (f1, l1, f2, l2) at
+    nadir (x, y) facing psi, c = cos psi, s = sin psi: the arithmetic of
+    :func:`pde_search.model.camera.footprint_corners` (and so of the reference), operation for
+    operation. Returns (ax, bx, cx, dx, ay, by, cy, dy) in metres."""
+    return (x + (f1 * c + l1 * s), x + (f2 * c + l2 * s), x + (f2 * c - l2 * s), x + (f1 * c - l1 * s),
+            y + (f1 * s - l1 * c), y + (f2 * s - l2 * c), y + (f2 * s + l2 * c), y + (f1 * s + l1 * c))
 
 
 @nb.njit(cache=True)
@@ -85,65 +90,98 @@ def reaches_grid(x, y, t, r1, r2, cell, nx, ny, vx, vy):
 
 
 @nb.njit(cache=True)
-def prepare_look(x, y, psi, t, r1, delta1, r2, delta2, cell, ny, vx, vy, F, k):
-    """Fill row ``k`` of the look table for one look; return the grid rows (j0, j1) it may cover.
+def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, isq, compact):
+    """Set up the look table F for the looks (x, y, psi, t, geom, p_d: as in ``Looks``).
 
-    x, y (m), psi (rad), t (s after last seen); r1, delta1, r2, delta2 its footprint; cell (m),
-    ny the number of rows; vx, vy the drift (m/s). j0 > j1 when no row can be covered.
+    compact: the looks that can cover a cell ("live") take rows 0, 1, ... of F in their order;
+    otherwise look k takes row k and a dead look gets J0 > J1. Live row m: grid rows
+    J0[m]..J1[m], lq[m] = q = 1 - P_D, isq[m] = 1 when q == 0. Returns (n_live, jmin, jmax,
+    mixed), mixed True when q differs between live looks. One call for all looks: a numba call
+    that passes arrays costs atomic reference counts, per call.
     """
-    sx = vx * t
-    sy = vy * t
-    F[k, 0] = sx
-    F[k, 1] = sy
-    v = footprint_vertices(x, y, psi, r1, delta1, r2, delta2)
-    for e in range(8):
-        F[k, 2 + e] = v[e]
-    ymin = min(min(v[4], v[5]), min(v[6], v[7]))
-    ymax = max(max(v[4], v[5]), max(v[6], v[7]))
-    j0 = max(int(math.floor(min(max((ymin - sy) / cell - 0.5, -1.0), ny + 1.0))), 0)
-    j1 = min(int(math.ceil(min(max((ymax - sy) / cell - 0.5, -2.0), ny + 1.0))), ny - 1)
-    scale = 0.0
-    for e in range(4):
-        f = (e + 1) % 4
-        ax = v[e]
-        ay = v[4 + e]
-        ex = v[f] - ax
-        ey = v[4 + f] - ay
-        p = (ax - sx) / cell - 0.5
-        F[k, 10 + e] = -math.inf
-        F[k, 14 + e] = 0.0
-        F[k, 18 + e] = -math.inf
-        F[k, 22 + e] = 0.0
-        F[k, 26 + e] = 0.0
-        if ey < 0.0:  # left bound: covered where column >= u
-            F[k, 10 + e] = p
-            F[k, 14 + e] = ex / (ey * cell)
-        elif ey > 0.0:  # right bound: covered where column <= u, stored as -u
-            F[k, 18 + e] = -p
-            F[k, 22 + e] = -(ex / (ey * cell))
-        else:
-            F[k, 26 + e] = ex
-        scale = max(scale, abs(ax - sx) + abs(ax))
-    # crossings and rounded tests agree to ~10 ulp of the coordinates' scale
-    F[k, 30] = (TOL_M + 1e-13 * (scale + r2)) / cell
-    n_left = 0
-    n_right = 0
-    for e in range(4):
-        ey = v[4 + (e + 1) % 4] - v[4 + e]
-        if ey < 0.0:
-            if n_left < 2:
-                F[k, 32 + 3 * n_left] = v[4 + e]
-                F[k, 33 + 3 * n_left] = F[k, 10 + e]
-                F[k, 34 + 3 * n_left] = F[k, 14 + e]
-            n_left += 1
-        elif ey > 0.0:
-            if n_right < 2:
-                F[k, 38 + 3 * n_right] = v[4 + e]
-                F[k, 39 + 3 * n_right] = F[k, 18 + e]
-                F[k, 40 + 3 * n_right] = F[k, 22 + e]
-            n_right += 1
-    F[k, 31] = 1.0 if (n_left == 2 and n_right == 2) else 0.0
-    return j0, j1
+    n = x.shape[0]
+    n_live = 0
+    jmin = ny
+    jmax = -1
+    mixed = False
+    q0 = 1.0
+    g0 = g1 = g2 = g3 = math.nan  # the footprint whose body corners are at hand
+    f1 = l1 = f2 = l2 = 0.0
+    for k in range(n):
+        m = n_live if compact else k
+        if not compact:
+            J0[k] = 0
+            J1[k] = -1
+        r1 = geom[k, 0]
+        r2 = geom[k, 2]
+        if not reaches_grid(x[k], y[k], t[k], r1, r2, cell, nx, ny, vx, vy):
+            continue
+        sx = vx * t[k]
+        sy = vy * t[k]
+        F[m, 0] = sx
+        F[m, 1] = sy
+        if not (geom[k, 0] == g0 and geom[k, 1] == g1 and geom[k, 2] == g2 and geom[k, 3] == g3):
+            g0, g1, g2, g3 = geom[k, 0], geom[k, 1], geom[k, 2], geom[k, 3]
+            f1, l1, f2, l2 = body_corners(g0, g1, g2, g3)
+        v = footprint_vertices(x[k], y[k], math.cos(psi[k]), math.sin(psi[k]), f1, l1, f2, l2)
+        for e in range(8):
+            F[m, 2 + e] = v[e]
+        ymin = min(min(v[4], v[5]), min(v[6], v[7]))
+        ymax = max(max(v[4], v[5]), max(v[6], v[7]))
+        j0 = max(int(math.floor(min(max((ymin - sy) / cell - 0.5, -1.0), ny + 1.0))), 0)
+        j1 = min(int(math.ceil(min(max((ymax - sy) / cell - 0.5, -2.0), ny + 1.0))), ny - 1)
+        if j0 > j1:
+            continue
+        scale = 0.0
+        n_left = 0
+        n_right = 0
+        for e in range(4):
+            f = (e + 1) % 4
+            ax = v[e]
+            ay = v[4 + e]
+            ex = v[f] - ax
+            ey = v[4 + f] - ay
+            p = (ax - sx) / cell - 0.5
+            F[m, 10 + e] = -math.inf
+            F[m, 14 + e] = 0.0
+            F[m, 18 + e] = -math.inf
+            F[m, 22 + e] = 0.0
+            F[m, 26 + e] = 0.0
+            if ey < 0.0:  # left bound: covered where column >= u
+                F[m, 10 + e] = p
+                F[m, 14 + e] = ex / (ey * cell)
+                if n_left < 2:
+                    F[m, 32 + 3 * n_left] = ay
+                    F[m, 33 + 3 * n_left] = F[m, 10 + e]
+                    F[m, 34 + 3 * n_left] = F[m, 14 + e]
+                n_left += 1
+            elif ey > 0.0:  # right bound: covered where column <= u, stored as -u
+                F[m, 18 + e] = -p
+                F[m, 22 + e] = -(ex / (ey * cell))
+                if n_right < 2:
+                    F[m, 38 + 3 * n_right] = ay
+                    F[m, 39 + 3 * n_right] = F[m, 18 + e]
+                    F[m, 40 + 3 * n_right] = F[m, 22 + e]
+                n_right += 1
+            else:
+                F[m, 26 + e] = ex
+            scale = max(scale, abs(ax - sx) + abs(ax))
+        # crossings and rounded tests agree to ~10 ulp of the coordinates' scale
+        F[m, 30] = (TOL_M + 1e-13 * (scale + r2)) / cell
+        F[m, 31] = 1.0 if (n_left == 2 and n_right == 2) else 0.0
+        q = 1.0 - p_d[k]
+        if n_live == 0:
+            q0 = q
+        elif q != q0:
+            mixed = True
+        J0[m] = j0
+        J1[m] = j1
+        lq[m] = q
+        isq[m] = 1 if q == 0.0 else 0
+        jmin = min(jmin, j0)
+        jmax = max(jmax, j1)
+        n_live += 1
+    return n_live, jmin, jmax, mixed
 
 
 @nb.njit(cache=True, inline="always")
@@ -165,9 +203,13 @@ def run_ends(py, nx, tol, ay0, ay1, ay2, ay3, pl0, pl1, pl2, pl3, sl0, sl1, sl2,
     ok = ((xf0 * d0 >= 0.0) & (xf1 * d1 >= 0.0)) & ((xf2 * d2 >= 0.0) & (xf3 * d3 >= 0.0)) & (left <= right + 1.0)
     left = min(max(left, -1.5), nx + 0.5)
     right = min(max(right, -1.5), nx + 0.5)
-    lo = max(int(math.ceil(left)), 0)
-    hi = min(int(math.floor(right)), nx - 1)
-    settle = ok & ((abs(left - math.floor(left + 0.5)) < tol) | (abs(right - math.floor(right + 0.5)) < tol))
+    cl = math.ceil(left)
+    fr = math.floor(right)
+    lo = max(int(cl), 0)
+    hi = min(int(fr), nx - 1)
+    dl = cl - left  # distances of the crossings to the nearest cell centres: min(d, 1 - d)
+    dr = right - fr
+    settle = ok & ((min(dl, 1.0 - dl) < tol) | (min(dr, 1.0 - dr) < tol))
     lo = lo if ok else 1
     hi = hi if ok else 0
     return lo, hi, settle
@@ -182,9 +224,13 @@ def run_ends_2x2(py, nx, tol, al0, pl0, sl0, al1, pl1, sl1, ar0, pr0, sr0, ar1, 
     ok = left <= right + 1.0
     left = min(max(left, -1.5), nx + 0.5)
     right = min(max(right, -1.5), nx + 0.5)
-    lo = max(int(math.ceil(left)), 0)
-    hi = min(int(math.floor(right)), nx - 1)
-    settle = ok & ((abs(left - math.floor(left + 0.5)) < tol) | (abs(right - math.floor(right + 0.5)) < tol))
+    cl = math.ceil(left)
+    fr = math.floor(right)
+    lo = max(int(cl), 0)
+    hi = min(int(fr), nx - 1)
+    dl = cl - left  # distances of the crossings to the nearest cell centres: min(d, 1 - d)
+    dr = right - fr
+    settle = ok & ((min(dl, 1.0 - dl) < tol) | (min(dr, 1.0 - dr) < tol))
     lo = lo if ok else 1
     hi = hi if ok else 0
     return lo, hi, settle
@@ -230,18 +276,15 @@ def look_runs(x, y, psi, t, geom, cell, nx, ny, vx, vy):
     """
     n = x.shape[0]
     F = np.empty((max(n, 1), LOOK_F))
-    j0s = np.zeros(n, np.int64)
-    j1s = np.full(n, -1, np.int64)
+    j0s = np.empty(max(n, 1), np.int64)
+    j1s = np.empty(max(n, 1), np.int64)
+    lq = np.empty(max(n, 1))
+    isq = np.empty(max(n, 1), np.int64)
+    prepare_looks(x, y, psi, t, geom, np.zeros(n), cell, nx, ny, vx, vy, F, j0s, j1s, lq, isq, False)
     cap = 0
     for k in range(n):
-        if not reaches_grid(x[k], y[k], t[k], geom[k, 0], geom[k, 2], cell, nx, ny, vx, vy):
-            continue
-        j0, j1 = prepare_look(x[k], y[k], psi[k], t[k], geom[k, 0], geom[k, 1], geom[k, 2], geom[k, 3],
-                              cell, ny, vx, vy, F, k)
-        j0s[k] = j0
-        j1s[k] = j1
-        if j1 >= j0:
-            cap += j1 - j0 + 1
+        if j1s[k] >= j0s[k]:
+            cap += j1s[k] - j0s[k] + 1
     r_row = np.empty(cap, np.int64)
     r_lo = np.empty(cap, np.int64)
     r_hi = np.empty(cap, np.int64)

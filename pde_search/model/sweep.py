@@ -48,7 +48,7 @@ import numba as nb
 import numpy as np
 from numba.cpython.unsafe.numbers import trailing_zeros
 
-from .runs import LOOK_F, look_runs, prepare_look, reaches_grid, run_ends, run_ends_2x2, settle_run
+from .runs import LOOK_F, look_runs, prepare_looks, run_ends, run_ends_2x2, settle_run
 
 
 @nb.njit(cache=True)
@@ -99,8 +99,8 @@ def new_workspace(n_looks, nx, ny, run_cap):
     qpow = np.empty(n + 2)  # q^n for one common q
     om = np.empty(n + 2)  # 1 - q^n
     state = np.full(2, np.nan)  # q of the tables, their length
-    rl = np.empty(max(run_cap, 1), np.int64)  # candidate runs of each live look, row by row
-    rh = np.empty(max(run_cap, 1), np.int64)
+    rl = np.empty(max(run_cap, 1), np.int64)  # candidate runs [lo, end) of each live look, row by row
+    rh = np.empty(max(run_cap, 1), np.int64)  # end = hi + 1
     rb = np.empty(n, np.int64)  # where each live look's runs start in rl, rh
     act_o = np.empty(n, np.int64)  # per active look: rb - j0
     act_j1 = np.empty(n, np.int64)  # per active look: its last row
@@ -115,45 +115,16 @@ def no_fixed():
 
 
 @nb.njit(cache=True)
-def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, isq):
-    """Set up the looks that can reach the grid ("live" looks) in rows 0.. of F.
-
-    Returns (n_live, jmin, jmax, mixed): live look m has rows J0[m]..J1[m], lq[m] = q,
-    isq[m] = 1 when q == 0; mixed is True when q differs between live looks.
-    """
-    n = x.shape[0]
-    nx_ = nx
-    n_live = 0
-    jmin = ny
-    jmax = -1
-    mixed = False
-    q0 = 1.0
-    for k in range(n):
-        if not reaches_grid(x[k], y[k], t[k], geom[k, 0], geom[k, 2], cell, nx_, ny, vx, vy):
-            continue
-        j0, j1 = prepare_look(x[k], y[k], psi[k], t[k], geom[k, 0], geom[k, 1], geom[k, 2], geom[k, 3],
-                              cell, ny, vx, vy, F, n_live)
-        if j0 > j1:
-            continue
-        q = 1.0 - p_d[k]
-        if n_live == 0:
-            q0 = q
-        elif q != q0:
-            mixed = True
-        J0[n_live] = j0
-        J1[n_live] = j1
-        lq[n_live] = q
-        isq[n_live] = 1 if q == 0.0 else 0
-        jmin = min(jmin, j0)
-        jmax = max(jmax, j1)
-        n_live += 1
-    return n_live, jmin, jmax, mixed
+def _runs_into(F, n_live, J0, J1, RB, cell, nx, RL, RH):
+    """The runs of each live look k on its rows J0[k]..J1[k] into RL, RH from index RB[k] (settled
+    where needed): a branch-free loop over the look's rows, vectorised; unsigned store indices
+    (no wraparound arithmetic); one call for all looks (array arguments cost atomics per call)."""
+    for k in range(n_live):
+        _one_look_runs(F, k, J0[k], J1[k], cell, nx, RL, RH, RB[k])
 
 
-@nb.njit(cache=True)
-def _look_runs_into(F, k, j0, j1, cell, nx, RL, RH, b):
-    """Runs of live look k on rows j0..j1 into RL, RH from index b (settled where needed); unsigned
-    store indices (no wraparound arithmetic in the vectorised loop)."""
+@nb.njit(cache=True, inline="always")
+def _one_look_runs(F, k, j0, j1, cell, nx, RL, RH, b):
     sy = F[k, 1]
     tol = F[k, 30]
     ay0, ay1, ay2, ay3 = F[k, 6], F[k, 7], F[k, 8], F[k, 9]
@@ -171,7 +142,7 @@ def _look_runs_into(F, k, j0, j1, cell, nx, RL, RH, b):
             lo, hi, settle = run_ends_2x2(py, nx, tol, al0, pl0_, sl0_, al1, pl1_, sl1_, ar0, pr0_, sr0_, ar1, pr1_,
                                           sr1_)
             RL[np.uint64(b + j - j0)] = lo
-            RH[np.uint64(b + j - j0)] = hi
+            RH[np.uint64(b + j - j0)] = hi + 1
             any_settle |= settle
     else:
         for j in range(j0, j1 + 1):
@@ -179,7 +150,7 @@ def _look_runs_into(F, k, j0, j1, cell, nx, RL, RH, b):
             lo, hi, settle = run_ends(py, nx, tol, ay0, ay1, ay2, ay3, pl0, pl1, pl2, pl3, sl0, sl1, sl2, sl3,
                                       pr0, pr1, pr2, pr3, sr0, sr1, sr2, sr3, xf0, xf1, xf2, xf3)
             RL[np.uint64(b + j - j0)] = lo
-            RH[np.uint64(b + j - j0)] = hi
+            RH[np.uint64(b + j - j0)] = hi + 1
             any_settle |= settle
     if any_settle:  # rare: again, row by row, settling the ends that need it
         for j in range(j0, j1 + 1):
@@ -187,7 +158,9 @@ def _look_runs_into(F, k, j0, j1, cell, nx, RL, RH, b):
             lo, hi, settle = run_ends(py, nx, tol, ay0, ay1, ay2, ay3, pl0, pl1, pl2, pl3, sl0, sl1, sl2, sl3,
                                       pr0, pr1, pr2, pr3, sr0, sr1, sr2, sr3, xf0, xf1, xf2, xf3)
             if settle:
-                RL[b + j - j0], RH[b + j - j0] = settle_run(F, k, lo, hi, py, cell, nx)
+                lo, hi = settle_run(F, k, lo, hi, py, cell, nx)
+                RL[b + j - j0] = lo
+                RH[b + j - j0] = hi + 1
 
 
 @nb.njit(cache=True)
@@ -226,10 +199,9 @@ def _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, b
                 keep += 1
             r = np.uint64(o + j)
             lo = RL[r]
-            hi = RH[r]
-            if lo > hi:
+            e = RH[r]
+            if lo >= e:
                 continue
-            e = hi + 1
             runs += 1
             f_lo = lo
             f_e = e
@@ -280,7 +252,8 @@ def looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
     a_row0, a_nrows, a_start, a_col, a_w, a_s, j_fixed = fixed
     nx = mass_x.shape[0]
     ny = mass_y.shape[0]
-    n_live, jmin, jmax, mixed = prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, isq)
+    n_live, jmin, jmax, mixed = prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, isq,
+                                              True)
     if n_live == 0:
         return j_fixed
     if mixed:
@@ -303,8 +276,7 @@ def looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
     if tot > RL.shape[0]:
         RL = np.empty(tot, np.int64)
         RH = np.empty(tot, np.int64)
-    for k in range(n_live):
-        _look_runs_into(F, k, J0[k], J1[k], cell, nx, RL, RH, RB[k])
+    _runs_into(F, n_live, J0, J1, RB, cell, nx, RL, RH)
     # ---- bucket the live looks by first row (counting sort)
     span = jmax - jmin + 1
     for r in range(span + 1):
@@ -354,7 +326,7 @@ def looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
                 act_j1[keep] = j1
                 keep += 1
             lo = RL[o + j]
-            hi = RH[o + j]
+            hi = RH[o + j] - 1
             if lo > hi:
                 continue
             runs += 1
