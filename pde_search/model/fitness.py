@@ -5,16 +5,18 @@ paper's polar genes of one problem, optionally after a fixed set of looks A (ear
 sorties, other vehicles' looks): J is then J(A + B) for every candidate B.
 
 - J (what every optimiser calls, thousands of times): :func:`pde_search.model.sweep.looks_j`,
-  work proportional to the runs (one look's covered cells on one grid row, about footprint
-  depth / cell per look), never to the cells; :meth:`population_fitness` decodes and
-  evaluates a population in parallel on numba's thread pool.
+  work proportional to the runs (one look's covered cells on one grid row, about the
+  footprint's extent across the rows / cell per look, :func:`runs_per_look`), never to the
+  cells; :meth:`population_fitness` decodes and evaluates a population in parallel on
+  numba's thread pool, decoding only the looks the drift leaves within reach of the map
+  (:func:`reachable_looks`).
 - The curve P_1..P_N (once per plan, for the report): :func:`pde_search.model.curve.looks_curve`,
   per covered cell.
 
 Both use the covering rule every evaluator shares (:mod:`pde_search.model.runs`) and agree
 with the reference oracle (:mod:`pde_search.model.reference`) to 1e-9 (the tests check it).
 Memory is proportional to the map side, never to its area: the belief is two 1-D arrays
-and every scratch array is one grid row or one entry per look.
+and every scratch array has one entry per column, row, look or candidate run.
 """
 from __future__ import annotations
 

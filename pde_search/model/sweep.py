@@ -13,6 +13,10 @@ reaches the row ("active" looks, bucketed by first row):
   nx / 64 words) and adds its coverage change there; the set bits are read in column order
   with trailing-zero counts, which gives the segments without sorting.
 
+The paper's case (one P_D, no fixed set) has its own branch-light row loop
+(:func:`_rows_one_pd`). Measured on scenario 6's map, one thread: about 2-3 ns per candidate
+run for the run ends, 6-7 ns per run for the sweep (bench/results/speed.md).
+
 Survival of a segment: with one P_D for every look (the paper's case) it is q^n, n the
 number of covering runs (an integer count and a table of q^n, the reference's product
 bit for bit); with P_D differing between looks (several altitudes, cameras or vehicles)
