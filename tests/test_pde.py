@@ -99,3 +99,22 @@ def test_fused_trial_is_the_numpy_expression_bit_for_bit(force_one_gene):
     got = rand1_bin_trial(np.random.default_rng(3), pop, (0.1, 0.4), 0.9, force_one_gene, lower=lower, upper=upper)
     assert got.tobytes() == expected.tobytes()
     assert not np.array_equal(got, np.clip(pop, lower, upper))  # some genes did change
+
+
+def test_uniforms_in_parallel_are_the_serial_stream_bit_for_bit():
+    """uniforms() fills in parallel what rng.random() draws, and leaves the generator where rng.random()
+    would, including PCG64's buffered 32-bit half (used by integers() for small ranges)."""
+    from pde_search.optimizers.pde import uniforms
+
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        for draws in ((300, 1001), (7, 100_003)):
+            a, b = np.random.default_rng(11), np.random.default_rng(11)
+            a.integers(0, 500, size=3), b.integers(0, 500, size=3)  # leaves a buffered uint32 behind
+            x, y = a.random(draws), uniforms(b, draws)
+            assert x.tobytes() == y.tobytes()
+            assert a.integers(0, 500, size=5).tolist() == b.integers(0, 500, size=5).tolist()
+            assert a.random(4).tobytes() == b.random(4).tobytes()
+    finally:
+        numba.set_num_threads(before)

@@ -1,10 +1,50 @@
 """Polar-coordinate Differential Evolution (paper Algorithm 1, SPEC section 6)."""
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numba as nb
 import numpy as np
 
 from .base import Optimizer
+
+
+#: uniform numbers drawn in parallel from this many on (below, starting threads costs more)
+PARALLEL_RANDOM = 200_000
+_POOL: dict[int, ThreadPoolExecutor] = {}
+
+
+def uniforms(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """``rng.random(shape)``, bit for bit and leaving ``rng`` in the same state, filled by as many
+    threads as the planner has (numpy releases the GIL while it fills; PCG64 can ``advance`` a
+    copy to where each thread's part of the stream starts). For a 1,500-look population (1.5
+    million numbers, twice per iteration) this halves a serial 1 s of a paper-budget run."""
+    n = int(np.prod(shape))
+    parts = min(nb.get_num_threads(), 8)
+    bg = rng.bit_generator
+    if n < PARALLEL_RANDOM or parts < 2 or type(bg) is not np.random.PCG64:
+        return rng.random(shape)
+    pool = _POOL.get(parts - 1) or _POOL.setdefault(parts - 1, ThreadPoolExecutor(parts - 1))
+    out = np.empty(shape)
+    flat = out.reshape(-1)
+    bounds = [n * i // parts for i in range(parts + 1)]
+    state = bg.state
+    futures, last = [], None
+    for i in range(1, parts):
+        other = np.random.PCG64()
+        other.state = state
+        other.advance(bounds[i])  # each double takes one 64-bit draw
+        futures.append(pool.submit(np.random.Generator(other).random, out=flat[bounds[i]:bounds[i + 1]]))
+        last = other
+    rng.random(out=flat[:bounds[1]])
+    for f in futures:
+        f.result()
+    final = last.state
+    # advance() clears the buffered half of a 64-bit draw (kept for 32-bit requests); doubles never
+    # touch it, so it stays as it was
+    final["has_uint32"], final["uinteger"] = state["has_uint32"], state["uinteger"]
+    bg.state = final
+    return out
 
 
 def distinct_partners(rng: np.random.Generator, n: int, k: int = 3) -> np.ndarray:
@@ -71,8 +111,8 @@ def rand1_bin_trial(rng: np.random.Generator, pop: np.ndarray, f_range: tuple[fl
     """
     n, d = pop.shape
     r = distinct_partners(rng, n)
-    u_f = rng.random((n, d))  # rng.uniform(f_low, f_high) is f_low + (f_high - f_low) u, bit for bit
-    u_cr = rng.random((n, d))
+    u_f = uniforms(rng, (n, d))  # rng.uniform(f_low, f_high) is f_low + (f_high - f_low) u, bit for bit
+    u_cr = uniforms(rng, (n, d))
     j_rand = rng.integers(0, d, size=n) if force_one_gene else np.full(n, -1, np.int64)
     clip = lower is not None
     bounds = (np.ascontiguousarray(lower, dtype=np.float64), np.ascontiguousarray(upper, dtype=np.float64)) if clip \
