@@ -248,9 +248,11 @@ def cli_table(lines: list[str], seeds: int) -> None:
               "Np = 500, 100 iterations (50,500 evaluations), the whole command timed (wall) with start-up, "
               f"numba's on-disk cache warm. {numba.config.NUMBA_NUM_THREADS} planner threads; the 1,500-look rows "
               "are a 25-minute sortie at 1 s per look on scenario 6's map (its 5 m/s drift included). "
-              "CPU = user + system time of the command.", "",
-              "| scenario | looks | cell (m) | wall (s), mean | min | max | CPU (s), mean | J (mean) | "
-              "paper, MATLAB (s) | target |", "|---|---|---|---|---|---|---|---|---|---|"]
+              "CPU = user + system time of the command. *1 thread*: the same command with `--threads 1` (one "
+              "seed), the CPU work, which a loaded machine disturbs much less than the wall time of two threads.",
+              "",
+              "| scenario | looks | cell (m) | wall (s), mean | min | max | CPU (s), mean | 1 thread (s) | J (mean) | "
+              "paper, MATLAB (s) | target |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "plan.geojson")
         for name, looks, cell in CLI_RUNS:
@@ -265,13 +267,16 @@ def cli_table(lines: list[str], seeds: int) -> None:
                 r1 = os.times()
                 cpus.append((r1.children_user - r0.children_user) + (r1.children_system - r0.children_system))
                 js.append(json.load(open(out))["plan"]["detection_probability"])
+            t0 = time.perf_counter()
+            subprocess.run([*cmd, "--seed", "0", "--threads", "1"], check=True, capture_output=True)
+            one = time.perf_counter() - t0
             target = TARGETS.get((name, looks, cell))
             verdict = "" if target is None else (f"<= {target:g} s: " + ("met" if statistics.mean(walls) <= target
                                                                           else "MISSED"))
             n_looks = looks or get_preset(name).looks
             paper = PAPER_MATLAB_S[name] if looks is None and cell == 1.0 else ""
             lines.append(f"| {name} | {n_looks} | {cell:g} | {statistics.mean(walls):.2f} | {min(walls):.2f} | "
-                         f"{max(walls):.2f} | {statistics.mean(cpus):.2f} | {statistics.mean(js):.5f} | {paper} | "
+                         f"{max(walls):.2f} | {statistics.mean(cpus):.2f} | {one:.2f} | {statistics.mean(js):.5f} | {paper} | "
                          f"{verdict} |")
             print(lines[-1], flush=True)
     lines.append("")
