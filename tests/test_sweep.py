@@ -275,3 +275,25 @@ def test_looks_the_drift_took_beyond_reach_are_not_decoded_and_change_nothing():
         later = looks.take(np.arange(n, problem.looks))
         assert ev.looks_fitness(later) == 0.0 and jj > 0
     assert reachable_looks(problem.with_(target_velocity_xy_mps=(0.0, 0.0))) == problem.looks
+
+
+def test_kernels_and_reference_see_the_same_polygon_to_the_bit():
+    from pde_search.model.runs import LOOK_F, prepare_looks
+
+    rng = np.random.default_rng(8)
+    n = 200
+    looks = Looks.concat([Looks.from_poses(rng.uniform(-1e4, 1e4, n), rng.uniform(-1e4, 1e4, n),
+                                           rng.uniform(-4, 4, n), np.zeros(n), camera=cam, altitude_m=alt)
+                          for cam, alt in zip(CAMERAS, (3.0, 15.0, 120.0))])
+    m = len(looks)
+    F = np.empty((m, LOOK_F))
+    j0, j1, lq, isq = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m), np.empty(m, np.int64)
+    # a grid covering every nadir, no drift: every look is set up in its own row of F
+    prepare_looks(looks.x_m + 2e4, looks.y_m + 2e4, looks.psi_rad, looks.t_s, looks.geom, looks.p_d, 1.0,
+                  40_000, 40_000, 0.0, 0.0, F, j0, j1, lq, isq, False)
+    for i in range(m):
+        shifted = looks.take([i])
+        shifted = Looks(shifted.x_m + 2e4, shifted.y_m + 2e4, shifted.psi_rad, shifted.t_s, shifted.altitude_m,
+                        shifted.geom, shifted.p_d, shifted.vehicle)
+        poly = shifted.polygon(0)
+        assert poly[:, 0].tobytes() == F[i, 2:6].tobytes() and poly[:, 1].tobytes() == F[i, 6:10].tobytes()

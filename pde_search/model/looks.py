@@ -19,7 +19,6 @@ kernels take them directly.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import lru_cache
 
