@@ -4,7 +4,8 @@ Numba's on-disk cache (``cache=True``) is invalidated only when the file of a co
 function changes, not when a function it calls (and compiled into itself) changes in another
 file: after a partial update, a kernel could run stale machine code. So, unless
 ``NUMBA_CACHE_DIR`` is set, the cache lives in a directory named after a hash of this
-package's sources: ``pde_search/__pycache__/numba-<hash>`` (or ``~/.cache/pde-search/`` when
+package's numba sources (the files that mention numba; editing another file keeps the
+cache): ``pde_search/__pycache__/numba-<hash>`` (or ``~/.cache/pde-search/`` when
 the package directory is read-only). Directories of other source versions are removed
 once they are an hour old. ``NUMBA_CACHE_DIR`` is process-wide: other packages' numba
 caches then go there too.
@@ -23,12 +24,15 @@ STALE_CACHE_S = 3600.0
 
 
 def _numba_cache_dir(root: Path | None = None) -> str:
-    """``<root>/__pycache__/numba-<hash of every .py file under root>`` (root: this package)."""
+    """``<root>/__pycache__/numba-<hash of the .py files under root that mention numba>``
+    (root: this package)."""
     root = Path(__file__).resolve().parent if root is None else root
     digest = hashlib.sha1()
     for path in sorted(root.rglob("*.py")):
-        digest.update(path.relative_to(root).as_posix().encode())
-        digest.update(path.read_bytes())
+        text = path.read_bytes()
+        if b"numba" in text and path.name != "__init__.py":
+            digest.update(path.relative_to(root).as_posix().encode())
+            digest.update(text)
     name = f"numba-{digest.hexdigest()[:12]}"
     base = root / "__pycache__"
     if not os.access(base if base.exists() else root, os.W_OK):

@@ -8,12 +8,15 @@ from pde_search import _numba_cache_dir
 
 def test_cache_directory_changes_when_any_source_file_changes(tmp_path):
     (tmp_path / "model").mkdir()
-    (tmp_path / "model" / "sweep.py").write_text("def looks_j(): return 1\n")
-    (tmp_path / "fitness.py").write_text("from .model.sweep import looks_j\n")
+    (tmp_path / "model" / "sweep.py").write_text("import numba\n@numba.njit\ndef looks_j(): return 1\n")
+    (tmp_path / "fitness.py").write_text("import numba\nfrom .model.sweep import looks_j\n")
+    (tmp_path / "cli.py").write_text("print('no kernels here')\n")
     before = _numba_cache_dir(tmp_path)
     assert before == _numba_cache_dir(tmp_path)  # stable
-    (tmp_path / "model" / "sweep.py").write_text("def looks_j(): return 2\n")  # only the callee's file
-    after = _numba_cache_dir(tmp_path)
+    (tmp_path / "cli.py").write_text("print('still no kernels')\n")  # a file without numba: same cache
+    assert _numba_cache_dir(tmp_path) == before
+    (tmp_path / "model" / "sweep.py").write_text("import numba\n@numba.njit\ndef looks_j(): return 2\n")
+    after = _numba_cache_dir(tmp_path)  # only the callee's file changed
     assert after != before and os.path.dirname(after) == str(tmp_path / "__pycache__")
 
 
