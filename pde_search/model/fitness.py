@@ -26,9 +26,9 @@ import numpy as np
 from .belief import Belief
 from .curve import looks_curve as _looks_curve
 from .looks import Looks, path_looks
-from .path import decode_args, decode_into
+from .path import decode_args, decode_looks_into
 from .problem import Problem
-from .sweep import fixed_set, looks_j, new_workspace, no_fixed, prefix_sums, run_capacity
+from .sweep import fixed_set, looks_j, looks_j_cs, new_workspace, no_fixed, prefix_sums, run_capacity
 
 
 @nb.njit(cache=True, parallel=True)
@@ -44,23 +44,19 @@ def _population_fitness(n_chunks, n, genes, dargs, t_start, dt, geom, p_d, mass_
     ny = mass_y.shape[0]
     for c in nb.prange(n_chunks):
         ws = new_workspace(n, nx, ny, run_cap)
-        xs = np.empty(n + 1)
-        ys = np.empty(n + 1)
-        psis = np.empty(n + 1)
         x = np.empty(n)
         y = np.empty(n)
         psi = np.empty(n)
+        cos_psi = np.empty(n)
+        sin_psi = np.empty(n)
         t = np.empty(n)
         for k in range(n):  # look k + 1 at t_start + (k + 1) dt, as path_looks
             t[k] = t_start + (k + 1.0) * dt
         for p in range(c, n_pop, n_chunks):
-            decode_into(genes[p, :2 * n], dargs[0], dargs[1], dargs[2], dargs[3], dargs[4], dargs[5], dargs[6],
-                        dargs[7], xs, ys, psis)
-            for k in range(n):
-                x[k] = xs[k + 1]
-                y[k] = ys[k + 1]
-                psi[k] = psis[k + 1]
-            out[p] = looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws)
+            decode_looks_into(genes[p, :2 * n], dargs[0], dargs[1], dargs[2], dargs[3], dargs[4], dargs[5], dargs[6],
+                              dargs[7], x, y, psi, cos_psi, sin_psi)
+            out[p] = looks_j_cs(x, y, psi, cos_psi, sin_psi, True, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy,
+                                fixed, ws)
     return out
 
 

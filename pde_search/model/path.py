@@ -29,6 +29,26 @@ def wrap_angle(a):
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+@nb.njit(cache=True, inline="always")
+def decode_step(rho_gene, psi_gene, x, y, prev, width, height, rho_min, rho_max, max_turn):
+    """One step of the decoding: (x, y, psi, cos psi, sin psi) of the next waypoint."""
+    rho = min(max(rho_gene, rho_min), rho_max)
+    psi = min(max(psi_gene, -math.pi), math.pi)
+    if max_turn > 0.0:
+        d = wrap_angle(psi - prev)
+        d = min(max(d, -max_turn), max_turn)
+        psi = prev + d
+        if psi >= math.pi:
+            psi -= 2.0 * math.pi
+        elif psi < -math.pi:
+            psi += 2.0 * math.pi
+    c = math.cos(psi)
+    s = math.sin(psi)
+    x = min(max(x + rho * c, 0.0), width)
+    y = min(max(y + rho * s, 0.0), height)
+    return x, y, psi, c, s
+
+
 @nb.njit(cache=True)
 def decode_into(genes, x0, y0, psi0, width, height, rho_min, rho_max, max_turn, xs, ys, psis):
     """Decode one gene vector into waypoints 0..N (xs, ys, psis of length N+1).
@@ -43,23 +63,32 @@ def decode_into(genes, x0, y0, psi0, width, height, rho_min, rho_max, max_turn, 
     ys[0] = y0
     psis[0] = psi0
     for k in range(n):
-        rho = min(max(genes[2 * k], rho_min), rho_max)
-        psi = min(max(genes[2 * k + 1], -math.pi), math.pi)
-        if max_turn > 0.0:
-            d = wrap_angle(psi - prev)
-            d = min(max(d, -max_turn), max_turn)
-            psi = prev + d
-            if psi >= math.pi:
-                psi -= 2.0 * math.pi
-            elif psi < -math.pi:
-                psi += 2.0 * math.pi
-        x = min(max(x + rho * math.cos(psi), 0.0), width)
-        y = min(max(y + rho * math.sin(psi), 0.0), height)
+        x, y, psi, c, s = decode_step(genes[2 * k], genes[2 * k + 1], x, y, prev, width, height, rho_min, rho_max,
+                                      max_turn)
         xs[k + 1] = x
         ys[k + 1] = y
         psis[k + 1] = psi
         prev = psi
     return xs, ys, psis
+
+
+@nb.njit(cache=True)
+def decode_looks_into(genes, x0, y0, psi0, width, height, rho_min, rho_max, max_turn, x, y, psi, cos_psi, sin_psi):
+    """:func:`decode_into` writing looks 1..n instead of waypoints 0..n: x, y, psi and the cosine
+    and sine of psi (arrays of length n = genes.shape[0] // 2), for the fast evaluator."""
+    n = genes.shape[0] // 2
+    xk = x0
+    yk = y0
+    prev = psi0
+    for k in range(n):
+        xk, yk, p, c, s = decode_step(genes[2 * k], genes[2 * k + 1], xk, yk, prev, width, height, rho_min, rho_max,
+                                      max_turn)
+        x[k] = xk
+        y[k] = yk
+        psi[k] = p
+        cos_psi[k] = c
+        sin_psi[k] = s
+        prev = p
 
 
 def gene_bounds(problem: Problem) -> tuple[np.ndarray, np.ndarray]:

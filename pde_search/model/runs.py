@@ -90,16 +90,11 @@ def reaches_grid(x, y, t, r1, r2, cell, nx, ny, vx, vy):
 
 
 @nb.njit(cache=True)
-def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, isq, compact):
-    """Set up the look table F for the looks (x, y, psi, t, geom, p_d: as in ``Looks``).
-
-    compact: the looks that can cover a cell ("live") take rows 0, 1, ... of F in their order;
-    otherwise look k takes row k and a dead look gets J0 > J1. Live row m: grid rows
-    J0[m]..J1[m], lq[m] = q = 1 - P_D, isq[m] = 1 when q == 0. Returns (n_live, jmin, jmax,
-    mixed), mixed True when q differs between live looks. One call for all looks: a numba call
-    that passes arrays costs atomic reference counts, per call.
-    """
+def prepare_looks_cs(x, y, psi, cos_psi, sin_psi, have_cs, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq,
+                     isq, compact):
+    """:func:`prepare_looks` given cos psi and sin psi of every look (have_cs; else computed)."""
     n = x.shape[0]
+    inv_cell = 1.0 / cell  # rounding of the line constants is covered by the settle tolerance
     n_live = 0
     jmin = ny
     jmax = -1
@@ -123,13 +118,16 @@ def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, 
         if not (geom[k, 0] == g0 and geom[k, 1] == g1 and geom[k, 2] == g2 and geom[k, 3] == g3):
             g0, g1, g2, g3 = geom[k, 0], geom[k, 1], geom[k, 2], geom[k, 3]
             f1, l1, f2, l2 = body_corners(g0, g1, g2, g3)
-        v = footprint_vertices(x[k], y[k], math.cos(psi[k]), math.sin(psi[k]), f1, l1, f2, l2)
+        if have_cs:
+            v = footprint_vertices(x[k], y[k], cos_psi[k], sin_psi[k], f1, l1, f2, l2)
+        else:
+            v = footprint_vertices(x[k], y[k], math.cos(psi[k]), math.sin(psi[k]), f1, l1, f2, l2)
         for e in range(8):
             F[m, 2 + e] = v[e]
         ymin = min(min(v[4], v[5]), min(v[6], v[7]))
         ymax = max(max(v[4], v[5]), max(v[6], v[7]))
-        j0 = max(int(math.floor(min(max((ymin - sy) / cell - 0.5, -1.0), ny + 1.0))), 0)
-        j1 = min(int(math.ceil(min(max((ymax - sy) / cell - 0.5, -2.0), ny + 1.0))), ny - 1)
+        j0 = max(int(math.floor(min(max((ymin - sy) * inv_cell - 0.5, -1.0), ny + 1.0))), 0)
+        j1 = min(int(math.ceil(min(max((ymax - sy) * inv_cell - 0.5, -2.0), ny + 1.0))), ny - 1)
         if j0 > j1:
             continue
         scale = 0.0
@@ -141,7 +139,7 @@ def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, 
             ay = v[4 + e]
             ex = v[f] - ax
             ey = v[4 + f] - ay
-            p = (ax - sx) / cell - 0.5
+            p = (ax - sx) * inv_cell - 0.5
             F[m, 10 + e] = -math.inf
             F[m, 14 + e] = 0.0
             F[m, 18 + e] = -math.inf
@@ -149,7 +147,7 @@ def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, 
             F[m, 26 + e] = 0.0
             if ey < 0.0:  # left bound: covered where column >= u
                 F[m, 10 + e] = p
-                F[m, 14 + e] = ex / (ey * cell)
+                F[m, 14 + e] = ex * inv_cell / ey
                 if n_left < 2:
                     F[m, 32 + 3 * n_left] = ay
                     F[m, 33 + 3 * n_left] = F[m, 10 + e]
@@ -157,7 +155,7 @@ def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, 
                 n_left += 1
             elif ey > 0.0:  # right bound: covered where column <= u, stored as -u
                 F[m, 18 + e] = -p
-                F[m, 22 + e] = -(ex / (ey * cell))
+                F[m, 22 + e] = -(ex * inv_cell / ey)
                 if n_right < 2:
                     F[m, 38 + 3 * n_right] = ay
                     F[m, 39 + 3 * n_right] = F[m, 18 + e]
@@ -167,7 +165,7 @@ def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, 
                 F[m, 26 + e] = ex
             scale = max(scale, abs(ax - sx) + abs(ax))
         # crossings and rounded tests agree to ~10 ulp of the coordinates' scale
-        F[m, 30] = (TOL_M + 1e-13 * (scale + r2)) / cell
+        F[m, 30] = (TOL_M + 1e-13 * (scale + r2)) * inv_cell
         F[m, 31] = 1.0 if (n_left == 2 and n_right == 2) else 0.0
         q = 1.0 - p_d[k]
         if n_live == 0:
@@ -182,6 +180,19 @@ def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, 
         jmax = max(jmax, j1)
         n_live += 1
     return n_live, jmin, jmax, mixed
+
+
+@nb.njit(cache=True)
+def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, isq, compact):
+    """Set up the look table F for the looks (x, y, psi, t, geom, p_d: as in ``Looks``).
+
+    compact: the looks that can cover a cell ("live") take rows 0, 1, ... of F in their order;
+    otherwise look k takes row k and a dead look gets J0 > J1. Live row m: grid rows
+    J0[m]..J1[m], lq[m] = q = 1 - P_D, isq[m] = 1 when q == 0. Returns (n_live, jmin, jmax,
+    mixed), mixed True when q differs between live looks. One call for all looks: a numba call
+    that passes arrays costs atomic reference counts, per call.
+    """
+    return prepare_looks_cs(x, y, psi, x, x, False, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, isq, compact)
 
 
 @nb.njit(cache=True, inline="always")

@@ -52,7 +52,7 @@ import numba as nb
 import numpy as np
 from numba.cpython.unsafe.numbers import trailing_zeros
 
-from .runs import LOOK_F, look_runs, prepare_looks, run_ends, run_ends_2x2, settle_run
+from .runs import LOOK_F, look_runs, prepare_looks_cs, run_ends, run_ends_2x2, settle_run
 
 
 @nb.njit(cache=True)
@@ -252,12 +252,19 @@ def _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, b
 @nb.njit(cache=True)
 def looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws):
     """J(A + looks) by the run sweep (see the module docstring for the arguments)."""
+    return looks_j_cs(x, y, psi, x, x, False, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws)
+
+
+@nb.njit(cache=True)
+def looks_j_cs(x, y, psi, cos_psi, sin_psi, have_cs, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws):
+    """:func:`looks_j` given cos psi and sin psi of every look when have_cs (a decoder computed
+    them already: the same values, two trigonometric calls less per look)."""
     F, J0, J1, order, active, bucket, dcount, dcert, dlog, bits, lq, isq, qpow, om, state, RL, RH, RB, act_o, act_j1 = ws
     a_row0, a_nrows, a_start, a_col, a_w, a_s, j_fixed = fixed
     nx = mass_x.shape[0]
     ny = mass_y.shape[0]
-    n_live, jmin, jmax, mixed = prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, isq,
-                                              True)
+    n_live, jmin, jmax, mixed = prepare_looks_cs(x, y, psi, cos_psi, sin_psi, have_cs, t, geom, p_d, cell, nx, ny, vx,
+                                                 vy, F, J0, J1, lq, isq, True)
     if n_live == 0:
         return j_fixed
     if mixed:
