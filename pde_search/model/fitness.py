@@ -32,27 +32,34 @@ from .sweep import fixed_set, looks_j, looks_j_cs, new_workspace, no_fixed, pref
 
 
 @nb.njit(cache=True, parallel=True)
-def _population_fitness(n_chunks, n, genes, dargs, t_start, dt, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
-                        run_cap, out):
+def _population_fitness(n_threads, n, genes, dargs, t_start, dt, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy,
+                        fixed, run_cap, out):
     """J(A + looks of each gene row) into ``out``, decoding and evaluating the first n looks only
-    (the later ones can reach no cell, :func:`reachable_looks`). One workspace per chunk; rows
-    interleaved over the chunks and chunks handed out one at a time (numba's parallel chunk size
-    1, set by the caller), so that slow and fast paths, and a thread the machine preempts,
-    spread evenly."""
+    (the later ones can reach no cell, :func:`reachable_looks`).
+
+    One workspace per thread (``numba.get_thread_id``), allocated once per call; the rows go
+    in chunks of CHUNK, handed out one at a time (numba's parallel chunk size 1, set by the
+    caller), so that slow and fast paths, and a thread the machine preempts, spread evenly.
+    A chunk's J values do not depend on the thread that computes them.
+    """
     n_pop = genes.shape[0]
     nx = mass_x.shape[0]
     ny = mass_y.shape[0]
+    workspaces = [new_workspace(n, nx, ny, run_cap) for _ in range(n_threads)]
+    looks = np.empty((n_threads, 5, n))  # per thread: x, y, psi, cos psi, sin psi
+    t = np.empty(n)
+    for k in range(n):  # look k + 1 at t_start + (k + 1) dt, as path_looks
+        t[k] = t_start + (k + 1.0) * dt
+    n_chunks = (n_pop + CHUNK - 1) // CHUNK
     for c in nb.prange(n_chunks):
-        ws = new_workspace(n, nx, ny, run_cap)
-        x = np.empty(n)
-        y = np.empty(n)
-        psi = np.empty(n)
-        cos_psi = np.empty(n)
-        sin_psi = np.empty(n)
-        t = np.empty(n)
-        for k in range(n):  # look k + 1 at t_start + (k + 1) dt, as path_looks
-            t[k] = t_start + (k + 1.0) * dt
-        for p in range(c, n_pop, n_chunks):
+        tid = nb.get_thread_id()
+        ws = workspaces[tid]
+        x = looks[tid, 0]
+        y = looks[tid, 1]
+        psi = looks[tid, 2]
+        cos_psi = looks[tid, 3]
+        sin_psi = looks[tid, 4]
+        for p in range(c * CHUNK, min((c + 1) * CHUNK, n_pop)):
             decode_looks_into(genes[p, :2 * n], dargs[0], dargs[1], dargs[2], dargs[3], dargs[4], dargs[5], dargs[6],
                               dargs[7], x, y, psi, cos_psi, sin_psi)
             out[p] = looks_j_cs(x, y, psi, cos_psi, sin_psi, True, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy,
@@ -60,8 +67,8 @@ def _population_fitness(n_chunks, n, genes, dargs, t_start, dt, geom, p_d, mass_
     return out
 
 
-#: chunks per thread in :func:`_population_fitness`
-CHUNKS_PER_THREAD = 4
+#: individuals per chunk of :func:`_population_fitness`
+CHUNK = 8
 
 
 def reachable_looks(problem: Problem) -> int:
@@ -178,8 +185,7 @@ class FastEvaluator:
         if genes.shape[0]:
             chunksize = nb.set_parallel_chunksize(1)  # chunks handed out one at a time
             try:
-                n_chunks = min(genes.shape[0], CHUNKS_PER_THREAD * nb.get_num_threads())
-                _population_fitness(n_chunks, self.n_reachable, genes, self.dargs, self.t_start, self.dt, self.geom,
+                _population_fitness(nb.get_num_threads(), self.n_reachable, genes, self.dargs, self.t_start, self.dt, self.geom,
                                     self.p_d, self.mass_x, self.cum_x, self.mass_y, self.cell, self.vx, self.vy,
                                     self.fixed, self.run_cap, out)
             finally:
