@@ -31,18 +31,23 @@ so a candidate B pays only for its own runs plus a lookup in A's segments of the
 reaches, not for A's runs again.
 
 Kernel for other njit code (all ``@njit(cache=True)``, not parallel, thread-safe with one
-workspace per thread)::
+workspace per thread; e.g. a planner decoding its own genes into looks inside ``prange``)::
 
-    ws = new_workspace(n_looks_max, nx, ny, run_capacity(n_looks_max, r_max, cell, ny))  # scratch, reusable
-    fixed = no_fixed() or fixed_set(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy)
+    cum_x = prefix_sums(mass_x)                       # once per belief
+    fixed = no_fixed()                                # or fixed_set(x, y, psi, t, geom, p_d, mass_x, cum_x,
+                                                      #              mass_y, cell, vx, vy), once
+    ws = new_workspace(n_looks_max, nx, ny, run_capacity(n_looks_max, r_max, cell, ny))  # per thread
     J = looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws)
+    J = looks_j_cs(x, y, psi, cos_psi, sin_psi, True, t, geom, p_d, ...same...)  # cos/sin at hand
 
     x, y, psi, t, p_d: float64[n] (m, m, rad CCW from east, s after last seen, probability);
     geom: float64[n, 4] (r1 m, delta1 rad, r2 m, delta2 rad); mass_x: float64[nx],
-    cum_x: float64[nx + 1] = prefix_sums(mass_x); mass_y: float64[ny]; cell (m); vx, vy:
-    the target drift (m/s). Returns J(A + looks) in [0, 1]. Looks may come in any order;
-    r_max (m) bounds the footprints' corner distances max(r1, r2) (a smaller workspace still
-    works: looks_j then allocates its run arrays per call).
+    cum_x: float64[nx + 1]; mass_y: float64[ny]; cell (m); vx, vy: the target drift (m/s);
+    fixed: the tuple of :func:`fixed_set`. Returns J(A + looks) in [0, 1]. Looks may come in
+    any order; r_max (m) bounds the footprints' corner distances max(r1, r2) (a smaller
+    workspace still works: looks_j then allocates its run arrays per call). The paper's genes
+    decode into such arrays with :func:`pde_search.model.path.decode_looks_into` (cos and sin
+    of psi included); :func:`pde_search.model.fitness._population_fitness` is the example.
 """
 from __future__ import annotations
 
