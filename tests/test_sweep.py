@@ -7,6 +7,7 @@ catches the bugs a fast evaluator is likely to have.
 """
 import math
 
+import numba as nb
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, find, given, settings
@@ -299,21 +300,21 @@ def test_kernels_and_reference_see_the_same_polygon_to_the_bit():
         assert poly[:, 0].tobytes() == F[i, 2:6].tobytes() and poly[:, 1].tobytes() == F[i, 6:10].tobytes()
 
 
+@nb.njit(cache=True, parallel=True)
+def _many_j(n_threads, xs, ys, psis, ts, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, run_cap):
+    """A planner's own parallel loop: one workspace per thread, looks_j for each set of looks."""
+    n_sets, n = xs.shape
+    workspaces = [new_workspace(n, mass_x.shape[0], mass_y.shape[0], run_cap) for _ in range(n_threads)]
+    out = np.empty(n_sets)
+    for s in nb.prange(n_sets):
+        ws = workspaces[nb.get_thread_id()]
+        out[s] = looks_j(xs[s], ys[s], psis[s], ts[s], geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws)
+    return out
+
+
 def test_other_njit_code_calls_the_kernel_inside_its_own_prange():
     """The documented use: a planner's own parallel loop decodes looks and calls looks_j per thread."""
-    import numba as nb
-
     from pde_search.model.sweep import fixed_set
-
-    @nb.njit(parallel=True)
-    def many_j(xs, ys, psis, ts, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, run_cap):
-        n_sets, n = xs.shape
-        workspaces = [new_workspace(n, mass_x.shape[0], mass_y.shape[0], run_cap) for _ in range(nb.get_num_threads())]
-        out = np.empty(n_sets)
-        for s in nb.prange(n_sets):
-            ws = workspaces[nb.get_thread_id()]
-            out[s] = looks_j(xs[s], ys[s], psis[s], ts[s], geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws)
-        return out
 
     problem = Problem(width_m=80, height_m=60, cell_m=0.5, start_xy=(0.0, 0.0), mu0_xy=(40.0, 30.0), sigma_m=20.0,
                       target_velocity_xy_mps=(0.3, -0.2), looks=1, altitude_m=10, rho_max_m=5)
@@ -327,7 +328,7 @@ def test_other_njit_code_calls_the_kernel_inside_its_own_prange():
     fixed = fixed_set(a.x_m, a.y_m, a.psi_rad, a.t_s, a.geom, a.p_d, b.mass_x, cum, b.mass_y, 0.5, *b.velocity_xy)
     cam_looks = Looks.from_poses(xs[0], ys[0], psis[0], ts[0], camera=CAMERAS[0], altitude_m=8.0)
     geom, p_d = cam_looks.geom, cam_looks.p_d
-    j = many_j(xs, ys, psis, ts, geom, p_d, b.mass_x, cum, b.mass_y, 0.5, *b.velocity_xy, fixed,
+    j = _many_j(nb.get_num_threads(), xs, ys, psis, ts, geom, p_d, b.mass_x, cum, b.mass_y, 0.5, *b.velocity_xy, fixed,
                run_capacity(n, float(geom[0, 2]), 0.5, b.ny))
     ev = FastEvaluator(problem, fixed=a)
     for s in range(n_sets):
