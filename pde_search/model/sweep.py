@@ -11,7 +11,8 @@ reaches the row ("active" looks, bucketed by first row):
 - a row with one run adds ``(1 - q) (C_x[hi + 1] - C_x[lo])`` directly;
 - otherwise each run marks its two end columns in a row-local bitmap (one bit per column,
   nx / 64 words) and adds its coverage change there; the set bits are read in column order
-  with trailing-zero counts, which gives the segments without sorting.
+  with trailing-zero counts, which gives the segments without sorting (insertion-sorting the
+  row's 2R ends instead is 3-4x slower on the paths PDE evolves on scenario 6's map).
 
 The paper's case (one P_D, no fixed set) has its own branch-light row loop
 (:func:`_rows_one_pd`). Measured on scenario 6's map, one thread: about 2-3 ns per candidate
