@@ -109,7 +109,7 @@ def test_uniforms_in_parallel_are_the_serial_stream_bit_for_bit():
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-        for draws in ((300, 1001), (7, 100_003)):
+        for draws in ((300, 4001), (7, 200_003)):
             a, b = np.random.default_rng(11), np.random.default_rng(11)
             a.integers(0, 500, size=3), b.integers(0, 500, size=3)  # leaves a buffered uint32 behind
             x, y = a.random(draws), uniforms(b, draws)

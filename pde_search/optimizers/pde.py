@@ -9,16 +9,17 @@ import numpy as np
 from .base import Optimizer
 
 
-#: uniform numbers drawn in parallel from this many on (below, starting threads costs more)
-PARALLEL_RANDOM = 200_000
+#: uniform numbers drawn in parallel from this many on (measured in a PDE run: below ~1e6 the
+#: helper threads cost more than they save, at 1.5e6 they save ~17 %)
+PARALLEL_RANDOM = 1_000_000
 _POOL: dict[int, ThreadPoolExecutor] = {}
 
 
 def uniforms(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
     """``rng.random(shape)``, bit for bit and leaving ``rng`` in the same state, filled by as many
     threads as the planner has (numpy releases the GIL while it fills; PCG64 can ``advance`` a
-    copy to where each thread's part of the stream starts). For a 1,500-look population (1.5
-    million numbers, twice per iteration) this halves a serial 1 s of a paper-budget run."""
+    copy to where each thread's part of the stream starts), for a 1,500-look population (1.5
+    million numbers, twice per iteration)."""
     n = int(np.prod(shape))
     parts = min(nb.get_num_threads(), 8)
     bg = rng.bit_generator
