@@ -19,6 +19,10 @@ import sys
 import time
 from pathlib import Path
 
+#: the package version (pyproject.toml; tests/test_numba_cache.py checks they agree): the GeoJSON
+#: writer names it without importlib.metadata's scan of site-packages (~30 ms per command)
+__version__ = "0.1.0"
+
 #: a cache directory of another source version is removed when untouched for this long (s)
 STALE_CACHE_S = 3600.0
 

@@ -8,22 +8,15 @@ rings are closed with counter-clockwise exteriors. Headings are compass degrees.
 """
 from __future__ import annotations
 
-from importlib import metadata
-
 import numpy as np
+
+from . import __version__
 
 from .model.camera import footprint_polygon
 from .geo import compass_deg
 from .planner import Plan
 
 FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "path", "waypoint", "footprint")
-
-
-def _version() -> str:
-    try:
-        return metadata.version("pde-search")
-    except metadata.PackageNotFoundError:  # pragma: no cover - running from a source tree
-        return "unknown"
 
 
 def _lonlat(frame, xs, ys) -> list[list[float]]:
@@ -98,7 +91,7 @@ def plan_geojson(plan: Plan) -> dict:
             "convergence": [float(v) for v in res.history],
             "frame": frame.to_dict(),
             "problem": problem.to_dict(),
-            "generator": f"pde-search {_version()}",
+            "generator": f"pde-search {__version__}",
         },
         "features": features,
     }

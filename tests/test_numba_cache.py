@@ -55,3 +55,11 @@ def test_a_read_only_package_directory_caches_under_the_user_cache(tmp_path, mon
     assert _numba_cache_dir(pkg).startswith(str(tmp_path / "cache" / "pde-search" / "numba-"))
     monkeypatch.setattr(os, "access", writable)
     assert _numba_cache_dir(pkg).startswith(str(pkg / "__pycache__" / "numba-"))
+
+
+def test_package_version_is_the_installed_distributions():
+    from importlib import metadata
+
+    import pde_search
+
+    assert pde_search.__version__ == metadata.version("pde-search")
