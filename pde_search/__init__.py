@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-#: the package version (pyproject.toml; tests/test_numba_cache.py checks they agree): the GeoJSON
+#: the package version (pyproject.toml; tests/test_package.py checks they agree): the GeoJSON
 #: writer names it without importlib.metadata's scan of site-packages (~30 ms per command)
 __version__ = "0.1.0"
 

@@ -1,4 +1,4 @@
-"""Numba's cache directory follows the package's sources (pde_search/__init__.py)."""
+"""pde_search/__init__.py: numba's cache directory follows the package's sources; the package version."""
 import os
 import subprocess
 import sys
