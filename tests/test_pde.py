@@ -80,13 +80,18 @@ def test_optimisation_beats_the_initial_population(experiment):
 
 
 @pytest.mark.parametrize("force_one_gene", [False, True])
-def test_fused_trial_is_the_numpy_expression_bit_for_bit(force_one_gene):
-    """rand1_bin_trial's parallel kernel reproduces where(take, U_r1 + F (U_r2 - U_r3), U), clipped,
-    drawing the same random numbers in the same order."""
-    from pde_search.optimizers.pde import distinct_partners, rand1_bin_trial
+@pytest.mark.parametrize("shape", [(40, 24), (260, 800)])  # the second: blocks on all threads
+def test_fused_trial_is_the_numpy_expression_bit_for_bit(force_one_gene, shape):
+    """rand1_bin_trial's kernel reproduces where(take, U_r1 + F (U_r2 - U_r3), U), clipped, from the
+    same random numbers in the same order, and leaves the generator where numpy's draws would
+    (including PCG64's buffered 32-bit half, which integers() uses for small ranges)."""
+    from pde_search.optimizers.pde import PARALLEL_TRIAL_GENES, distinct_partners, rand1_bin_trial
 
-    pop = np.random.default_rng(1).uniform(-5, 20, size=(40, 24))
-    lower, upper = np.tile([0.0, -np.pi], 12), np.tile([15.0, np.pi], 12)
+    pop = np.random.default_rng(1).uniform(-5, 20, size=shape)
+    half = shape[1] // 2
+    lower, upper = np.tile([0.0, -np.pi], half), np.tile([15.0, np.pi], half)
+    if shape[0] * shape[1] >= PARALLEL_TRIAL_GENES:
+        assert numba.get_num_threads() > 1  # the parallel path runs
     rng = np.random.default_rng(3)
     n, d = pop.shape
     r = distinct_partners(rng, n)
@@ -96,25 +101,10 @@ def test_fused_trial_is_the_numpy_expression_bit_for_bit(force_one_gene):
     if force_one_gene:
         take[np.arange(n), rng.integers(0, d, size=n)] = True
     expected = np.clip(np.where(take, mutant, pop), lower, upper)
-    got = rand1_bin_trial(np.random.default_rng(3), pop, (0.1, 0.4), 0.9, force_one_gene, lower=lower, upper=upper)
+    mine = np.random.default_rng(3)
+    got = rand1_bin_trial(mine, pop, (0.1, 0.4), 0.9, force_one_gene, lower=lower, upper=upper,
+                          out=np.full(shape, np.nan))
     assert got.tobytes() == expected.tobytes()
     assert not np.array_equal(got, np.clip(pop, lower, upper))  # some genes did change
-
-
-def test_uniforms_in_parallel_are_the_serial_stream_bit_for_bit():
-    """uniforms() fills in parallel what rng.random() draws, and leaves the generator where rng.random()
-    would, including PCG64's buffered 32-bit half (used by integers() for small ranges)."""
-    from pde_search.optimizers.pde import uniforms
-
-    before = numba.get_num_threads()
-    try:
-        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-        for draws in ((300, 4001), (7, 200_003)):
-            a, b = np.random.default_rng(11), np.random.default_rng(11)
-            a.integers(0, 500, size=3), b.integers(0, 500, size=3)  # leaves a buffered uint32 behind
-            x, y = a.random(draws), uniforms(b, draws)
-            assert x.tobytes() == y.tobytes()
-            assert a.integers(0, 500, size=5).tolist() == b.integers(0, 500, size=5).tolist()
-            assert a.random(4).tobytes() == b.random(4).tobytes()
-    finally:
-        numba.set_num_threads(before)
+    assert mine.integers(0, 500, size=5).tolist() == rng.integers(0, 500, size=5).tolist()
+    assert mine.random(3).tobytes() == rng.random(3).tobytes()

@@ -9,45 +9,6 @@ import numpy as np
 from .base import Optimizer
 
 
-#: uniform numbers drawn in parallel from this many on (measured in a PDE run: below ~1e6 the
-#: helper threads cost more than they save, at 1.5e6 they save ~17 %)
-PARALLEL_RANDOM = 1_000_000
-_POOL: dict[int, ThreadPoolExecutor] = {}
-
-
-def uniforms(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
-    """``rng.random(shape)``, bit for bit and leaving ``rng`` in the same state, filled by as many
-    threads as the planner has (numpy releases the GIL while it fills; PCG64 can ``advance`` a
-    copy to where each thread's part of the stream starts), for a 1,500-look population (1.5
-    million numbers, twice per iteration)."""
-    n = int(np.prod(shape))
-    parts = min(nb.get_num_threads(), 8)
-    bg = rng.bit_generator
-    if n < PARALLEL_RANDOM or parts < 2 or type(bg) is not np.random.PCG64:
-        return rng.random(shape)
-    pool = _POOL.get(parts - 1) or _POOL.setdefault(parts - 1, ThreadPoolExecutor(parts - 1))
-    out = np.empty(shape)
-    flat = out.reshape(-1)
-    bounds = [n * i // parts for i in range(parts + 1)]
-    state = bg.state
-    futures, last = [], None
-    for i in range(1, parts):
-        other = np.random.PCG64()
-        other.state = state
-        other.advance(bounds[i])  # each double takes one 64-bit draw
-        futures.append(pool.submit(np.random.Generator(other).random, out=flat[bounds[i]:bounds[i + 1]]))
-        last = other
-    rng.random(out=flat[:bounds[1]])
-    for f in futures:
-        f.result()
-    final = last.state
-    # advance() clears the buffered half of a 64-bit draw (kept for 32-bit requests); doubles never
-    # touch it, so it stays as it was
-    final["has_uint32"], final["uinteger"] = state["has_uint32"], state["uinteger"]
-    bg.state = final
-    return out
-
-
 def distinct_partners(rng: np.random.Generator, n: int, k: int = 3) -> np.ndarray:
     """(n, k) indices: for each row i, k distinct individuals, all different from i."""
     own = np.arange(n)[:, None]
@@ -62,66 +23,101 @@ def distinct_partners(rng: np.random.Generator, n: int, k: int = 3) -> np.ndarra
         idx[bad] = rng.integers(0, n, size=int(bad.sum()))
 
 
-@nb.njit(cache=True)
-def _trial_row(i, pop, r, u_f, f_low, f_span, u_cr, crossover, j_rand, lower, upper, clip, out):
-    """Row i of out = where(take, pop[r0] + F (pop[r1] - pop[r2]), pop), clipped; F = f_low + f_span u_f,
-    take = u_cr <= crossover or the gene j_rand[i] (-1: none). The numpy expression's operations
-    in the same order, so the result is the same bit for bit."""
-    a = r[i, 0]
-    b = r[i, 1]
-    c = r[i, 2]
-    for g in range(pop.shape[1]):
-        if u_cr[i, g] <= crossover or g == j_rand[i]:
-            v = pop[a, g] + (f_low + f_span * u_f[i, g]) * (pop[b, g] - pop[c, g])
-        else:
-            v = pop[i, g]
-        if clip:
-            v = min(max(v, lower[g]), upper[g])
-        out[i, g] = v
-
-
-@nb.njit(cache=True)
-def _trial_serial(pop, r, u_f, f_low, f_span, u_cr, crossover, j_rand, lower, upper, clip, out):
-    for i in range(pop.shape[0]):
-        _trial_row(i, pop, r, u_f, f_low, f_span, u_cr, crossover, j_rand, lower, upper, clip, out)
+@nb.njit(cache=True, nogil=True)
+def _trial_rows(i0, i1, pop, r, gen_f, gen_cr, f_low, f_span, crossover, j_rand, lower, upper, clip, out):
+    """Rows i0..i1-1 of where(take, pop[r0] + F (pop[r1] - pop[r2]), pop), clipped: F = f_low +
+    f_span u_f, take = u_cr <= crossover or the gene j_rand[i] (-1: none). gen_f and gen_cr are
+    positioned at the draws of u_f[i0, 0] and u_cr[i0, 0] of the serial stream and draw as
+    ``rng.random((n, d))`` would, gene after gene; the numpy expression's operations in the same
+    order, so every number is the same bit for bit."""
+    d = pop.shape[1]
+    for i in range(i0, i1):
+        a = r[i, 0]
+        b = r[i, 1]
+        c = r[i, 2]
+        for g in range(d):
+            u_f = gen_f.random()
+            u_cr = gen_cr.random()
+            if u_cr <= crossover or g == j_rand[i]:
+                v = pop[a, g] + (f_low + f_span * u_f) * (pop[b, g] - pop[c, g])
+            else:
+                v = pop[i, g]
+            if clip:
+                v = min(max(v, lower[g]), upper[g])
+            out[i, g] = v
     return out
 
 
-@nb.njit(cache=True, parallel=True)
-def _trial_parallel(pop, r, u_f, f_low, f_span, u_cr, crossover, j_rand, lower, upper, clip, out):
-    for i in nb.prange(pop.shape[0]):
-        _trial_row(i, pop, r, u_f, f_low, f_span, u_cr, crossover, j_rand, lower, upper, clip, out)
-    return out
-
-
-#: genes from which the trial is built on all threads (below, starting the threads costs more)
+#: genes from which the trial is built by all planner threads (below, starting them costs more)
 PARALLEL_TRIAL_GENES = 200_000
+_POOL: dict[int, ThreadPoolExecutor] = {}
+
+
+def _pcg64_at(state: dict, draws: int) -> np.random.Generator:
+    """A generator at ``draws`` 64-bit draws (one per double) after the PCG64 ``state``."""
+    bg = np.random.PCG64()
+    bg.state = state
+    bg.advance(draws)
+    return np.random.Generator(bg)
 
 
 def rand1_bin_trial(rng: np.random.Generator, pop: np.ndarray, f_range: tuple[float, float], crossover: float,
                     force_one_gene: bool = False, lower: np.ndarray | None = None,
-                    upper: np.ndarray | None = None) -> np.ndarray:
+                    upper: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
     """DE/rand/1/bin trial vectors for every row of ``pop`` (clipped to [lower, upper] when given).
 
     mutant = U_r1 + F (U_r2 - U_r3), F per gene from U[f_range]; each gene is taken from
     the mutant with probability ``crossover`` (and one random gene always, when
     ``force_one_gene``, as in Storn & Price). Random numbers are drawn in this order:
-    partners, F, crossover, the forced gene; the arithmetic runs in one parallel pass
-    (:func:`_trial_row`), which for a 1,500-look sortie is 10x faster than the numpy expression
-    ``np.where(take, pop[r0] + F (pop[r1] - pop[r2]), pop)`` it reproduces bit for bit.
+    partners, F (n x d), crossover (n x d), the forced gene. The result is, bit for bit, the
+    numpy expression ``np.where(rng.random((n, d)) <= crossover, pop[r0] + rng.uniform(f_low,
+    f_high, (n, d)) (pop[r1] - pop[r2]), pop)``, but built in one pass that draws the numbers
+    where they are used (:func:`_trial_rows`; PCG64 generators advanced to each block's part
+    of the stream, one block per planner thread for a large population) instead of
+    materialising 2 n d numbers: for 1,500 looks x 500 individuals, 17 -> ~5 ms per iteration.
+    ``out``: a (n, d) float64 buffer to write into (reused between iterations).
     """
     n, d = pop.shape
+    pop = np.ascontiguousarray(pop, dtype=np.float64)
     r = distinct_partners(rng, n)
-    u_f = uniforms(rng, (n, d))  # rng.uniform(f_low, f_high) is f_low + (f_high - f_low) u, bit for bit
-    u_cr = uniforms(rng, (n, d))
-    j_rand = rng.integers(0, d, size=n) if force_one_gene else np.full(n, -1, np.int64)
+    f_low, f_span = float(f_range[0]), float(f_range[1]) - float(f_range[0])
     clip = lower is not None
     bounds = (np.ascontiguousarray(lower, dtype=np.float64), np.ascontiguousarray(upper, dtype=np.float64)) if clip \
         else (np.zeros(d), np.zeros(d))
-    kernel = _trial_parallel if n * d >= PARALLEL_TRIAL_GENES else _trial_serial
-    return kernel(np.ascontiguousarray(pop, dtype=np.float64), r, u_f, float(f_range[0]),
-                  float(f_range[1]) - float(f_range[0]), u_cr, float(crossover), j_rand, *bounds, clip,
-                  np.empty((n, d)))
+    out = np.empty((n, d)) if out is None else out
+    bg = rng.bit_generator
+    if type(bg) is not np.random.PCG64:  # no advance(): the numpy expression itself
+        f = rng.uniform(f_range[0], f_range[1], size=(n, d))
+        take = rng.random((n, d)) <= crossover
+        if force_one_gene:
+            take[np.arange(n), rng.integers(0, d, size=n)] = True
+        trial = np.where(take, pop[r[:, 0]] + f * (pop[r[:, 1]] - pop[r[:, 2]]), pop)
+        out[:] = np.clip(trial, *bounds) if clip else trial
+        return out
+    state = bg.state
+    parts = min(nb.get_num_threads(), n, 8) if n * d >= PARALLEL_TRIAL_GENES else 1
+    rows = [n * i // parts for i in range(parts + 1)]
+    gens = [(_pcg64_at(state, i0 * d), _pcg64_at(state, (n + i0) * d)) for i0 in rows[:-1]]
+    after = _pcg64_at(state, 2 * n * d).bit_generator.state
+    # advance() clears the buffered half of a 64-bit draw (kept for 32-bit requests); doubles never
+    # touch it, so it stays as it was
+    after["has_uint32"], after["uinteger"] = state["has_uint32"], state["uinteger"]
+    bg.state = after
+    j_rand = rng.integers(0, d, size=n) if force_one_gene else np.full(n, -1, np.int64)
+    args = (pop, r, f_low, f_span, float(crossover), j_rand, *bounds, clip, out)
+
+    def block(t):
+        _trial_rows(rows[t], rows[t + 1], args[0], args[1], gens[t][0], gens[t][1], *args[2:])
+
+    if parts == 1:
+        block(0)
+        return out
+    pool = _POOL.get(parts - 1) or _POOL.setdefault(parts - 1, ThreadPoolExecutor(parts - 1))
+    futures = [pool.submit(block, t) for t in range(1, parts)]
+    block(0)
+    for fut in futures:
+        fut.result()
+    return out
 
 
 class PolarDE(Optimizer):
@@ -147,7 +143,10 @@ class PolarDE(Optimizer):
         self.fitness = self.evaluate(self.genes)
 
     def step(self) -> None:
-        trial = rand1_bin_trial(self.rng, self.genes, self.f_range, self.crossover, lower=self.lower, upper=self.upper)
+        if getattr(self, "_trial", None) is None or self._trial.shape != self.genes.shape:
+            self._trial = np.empty_like(self.genes)  # reused: the trial is only read until selection
+        trial = rand1_bin_trial(self.rng, self.genes, self.f_range, self.crossover, lower=self.lower, upper=self.upper,
+                                out=self._trial)
         trial_fitness = self.evaluate(trial)
         better = trial_fitness > self.fitness
         self.genes[better] = trial[better]
