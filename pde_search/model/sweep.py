@@ -8,14 +8,14 @@ edge lines (:func:`pde_search.model.runs.run_ends`, a branch-free loop over the 
 that the compiler vectorises); then the sweep goes row by row with the looks whose footprint
 reaches the row ("active" looks, bucketed by first row):
 
-- a row with one run adds ``(1 - q) (C_x[hi + 1] - C_x[lo])`` directly;
-- otherwise each run marks its two end columns in a row-local bitmap (one bit per column,
-  nx / 64 words) and adds its coverage change there; the set bits are read in column order
-  with trailing-zero counts, which gives the segments without sorting (insertion-sorting the
-  row's 2R ends instead is 3-4x slower on the paths PDE evolves on scenario 6's map).
+each run marks its two end columns in a row-local bitmap (one bit per column, nx / 64 words)
+and adds its coverage change there; the set bits are read in column order with trailing-zero
+counts, which gives the segments without sorting (insertion-sorting the row's 2R ends
+instead is 3-4x slower on the paths PDE evolves on scenario 6's map).
 
 The paper's case (one P_D, no fixed set) has its own branch-light row loop
-(:func:`_rows_one_pd`). Measured on scenario 6's map, one thread: about 2-3 ns per candidate
+(:func:`_rows_one_pd`); the general loop adds a row with one run directly,
+``(1 - q) (C_x[hi + 1] - C_x[lo])``. Measured on scenario 6's map, one thread: about 2-3 ns per candidate
 run for the run ends, 6-7 ns per run for the sweep (bench/results/speed.md).
 
 Survival of a segment: with one P_D for every look (the paper's case) it is q^n, n the
@@ -195,11 +195,8 @@ def _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, b
         if n_act == 0:
             continue
         keep = 0
-        runs = 0
         wmin = nx
         wmax = -1
-        f_lo = 0
-        f_e = 0
         for a in range(n_act):
             o = act_o[np.uint64(a)]
             j1 = act_j1[np.uint64(a)]
@@ -212,9 +209,6 @@ def _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, b
             e = RH[r]
             if lo >= e:
                 continue
-            runs += 1
-            f_lo = lo
-            f_e = e
             lu = np.uint64(lo)
             eu = np.uint64(e)
             bits[lu >> six] |= one << (lu & sixty3)
@@ -224,33 +218,26 @@ def _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, b
             dcount[lu] += 1
             dcount[eu] -= 1
         n_act = keep
-        if runs == 0:
+        if wmax < 0:  # no run on this row
             continue
-        if runs == 1:  # one run: no sweep
-            row = om[1] * (cum_x[f_e] - cum_x[f_lo])
-            bits[f_lo >> 6] = 0
-            bits[f_e >> 6] = 0
-            dcount[f_lo] = 0
-            dcount[f_e] = 0
-        else:
-            row = 0.0
-            cnt = 0
-            prev_c = 0.0
-            for w in range(wmin, wmax + 1):
-                wu = np.uint64(w)
-                word = bits[wu]
-                if word == 0:
-                    continue
-                bits[wu] = 0
-                base = wu << six
-                while word != 0:
-                    col = base + trailing_zeros(word)
-                    word &= word - one
-                    c = cum_x[col]
-                    row += om[np.uint64(cnt)] * (c - prev_c)
-                    prev_c = c
-                    cnt += dcount[col]
-                    dcount[col] = 0
+        row = 0.0
+        cnt = 0
+        prev_c = 0.0
+        for w in range(wmin, wmax + 1):
+            wu = np.uint64(w)
+            word = bits[wu]
+            if word == 0:
+                continue
+            bits[wu] = 0
+            base = wu << six
+            while word != 0:
+                col = base + trailing_zeros(word)
+                word &= word - one
+                c = cum_x[col]
+                row += om[np.uint64(cnt)] * (c - prev_c)
+                prev_c = c
+                cnt += dcount[col]
+                dcount[col] = 0
         total += mass_y[j] * row
     return total
 
