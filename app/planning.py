@@ -15,6 +15,7 @@ from datetime import datetime, timezone
 
 from pde_search import optimizers
 from pde_search.model.camera import Camera
+from pde_search.model.fitness import runs_per_look
 from pde_search.errors import InvalidParameter
 from pde_search.geo import LocalFrame, check_one_side_of_the_antimeridian
 from pde_search.presets import get_preset
@@ -107,12 +108,16 @@ def effective_budget(algorithm: str, population: int, iterations: int) -> tuple[
 
 
 def check_budget(problem: Problem, population: int, iterations: int, settings: Settings) -> None:
-    """Refuse work that would run for hours: looks x population x (iterations+1) x cells per footprint."""
-    cells = problem.footprint.area_m2 / problem.cell_m**2
-    per_iteration = problem.looks * population * cells
+    """Refuse work that would run for hours: looks x population x (iterations+1) x runs per look.
+
+    The evaluator's work is proportional to runs (a look's covered cells on one grid row), about
+    the footprint's extent across the rows / cell per look (``runs_per_look``), not to its cells.
+    """
+    rows = runs_per_look(problem)
+    per_iteration = problem.looks * population * rows
     total = per_iteration * (iterations + 1)
-    what = (f"looks {problem.looks} x population {population} x (iterations {iterations} + 1) x cells per "
-            f"footprint {cells:.1f} = {total:.3g}")
+    what = (f"looks {problem.looks} x population {population} x (iterations {iterations} + 1) x runs per look "
+            f"{rows:.1f} = {total:.3g}")
     if total > settings.compute_budget:
         raise RequestInvalid([error(
             ("body", "optimizer"),
@@ -122,8 +127,8 @@ def check_budget(problem: Problem, population: int, iterations: int, settings: S
     if per_iteration > settings.iteration_budget:
         raise RequestInvalid([error(
             ("body", "optimizer", "population"),
-            f"compute budget of one iteration exceeded: looks {problem.looks} x population {population} x cells "
-            f"per footprint {cells:.1f} = {per_iteration:.3g} > {settings.iteration_budget:.3g} "
+            f"compute budget of one iteration exceeded: looks {problem.looks} x population {population} x runs "
+            f"per look {rows:.1f} = {per_iteration:.3g} > {settings.iteration_budget:.3g} "
             "(PDE_ITERATION_BUDGET); use a smaller population, fewer looks or a coarser grid.cell_m",
             "budget_exceeded")])
 
@@ -316,6 +321,8 @@ def build_preset(req: PresetPlanRequest, settings: Settings) -> JobSpec:
         preset = get_preset(req.scenario)
         t_start, takeoff = resolve_last_seen(req.last_seen, req.takeoff)
         problem = preset.problem(sigma_fraction=req.sigma_fraction, cell_m=req.grid.cell_m).with_(t_start_s=t_start)
+        if req.looks is not None:
+            problem = problem.with_(looks=req.looks)
     except InvalidParameter as exc:
         raise core_error(exc, PRESET_FIELDS) from None
     opt = req.optimizer
@@ -327,6 +334,7 @@ def build_preset(req: PresetPlanRequest, settings: Settings) -> JobSpec:
                                     else preset.default_sigma_fraction)
     normalised["optimizer"]["seed"] = seed
     normalised["takeoff"] = takeoff
+    normalised["looks"] = problem.looks
     return JobSpec(req.name, normalised, problem, preset.frame, opt.algorithm, opt.population, iterations, seed)
 
 

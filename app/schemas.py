@@ -117,6 +117,8 @@ class PresetPlanRequest(RequestModel):
         description="preset name, see GET /scenarios")
     sigma_fraction: float | None = Field(None, gt=0, le=10, description="belief sigma as a fraction of the "
                                          "map side (preset default if omitted)")
+    looks: int | None = Field(None, ge=1, le=MAX_LOOKS, description="number of looks N, overriding the preset's "
+                              "(e.g. 1500 for a 25-minute sortie at 1 s)")
     last_seen: float | str | None = Field(None, description=LAST_SEEN_DOC)
     takeoff: str | None = Field(None, max_length=64, description=TAKEOFF_DOC)
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)

@@ -15,6 +15,10 @@ from pathlib import Path
 
 from .errors import InvalidParameter
 
+#: the optimisers' names, as registered in ``pde_search.optimizers.ALGORITHMS``; listed here so that
+#: ``--help`` and ``scenarios`` start without importing numba (tests/test_cli.py checks they agree)
+ALGORITHM_NAMES = ("de", "expanding_square", "ga", "gsk", "gwo", "parallel_track", "pde", "pde_seeded", "pso")
+
 
 class ProgressBar:
     """A one-line progress bar on stderr: iteration, best detection probability."""
@@ -222,6 +226,8 @@ def _cmd_plan(args) -> int:
         req = {"scenario": args.scenario}
         if args.last_seen is not None:
             req["last_seen"] = parse_last_seen(args.last_seen)
+        if args.looks is not None:
+            req["looks"] = args.looks
     job = job_from_request(_apply_overrides(req, args))
     label = (f"plan {job.name!r}" if job.name else f"scenario {req['scenario']}" if "scenario" in req else "plan")
 
@@ -293,7 +299,6 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .optimizers import ALGORITHMS
     from .presets import PRESETS
 
     ap = argparse.ArgumentParser(prog="pde-search", description=__doc__)
@@ -321,11 +326,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="time since last seen at take-off: seconds, 40min, 1h30m, or an ISO 8601 time with a zone")
     c.add_argument("--altitude", type=float, default=None, help="UAV altitude (m, default 6.5)")
     c.add_argument("--uav-speed", type=float, default=None, help="UAV max speed (m/s, default 5)")
-    c.add_argument("--looks", type=int, default=None, help="number of looks (default 30)")
+    p.add_argument("--looks", type=int, default=None,
+                   help="number of looks N (default: the preset's, or 30); e.g. 1500 for a 25-minute sortie at 1 s")
     c.add_argument("--name", default=None, help="a label for the plan")
     p.add_argument("--sigma-fraction", type=float, default=None,
                    help="initial belief sigma as a fraction of the map side (default 0.5; experiment 0.25)")
-    p.add_argument("--algorithm", default=None, choices=sorted(ALGORITHMS), help="default pde")
+    p.add_argument("--algorithm", default=None, choices=ALGORITHM_NAMES, help="default pde")
     p.add_argument("--population", type=int, default=None, help="default 500")
     p.add_argument("--iterations", type=int, default=None, help="default 100")
     p.add_argument("--seed", type=int, default=None, help="random seed (recorded in the plan; random if omitted)")

@@ -12,9 +12,9 @@ degrees.
 """
 from __future__ import annotations
 
-from importlib import metadata
-
 import numpy as np
+
+from . import __version__
 
 from .model.camera import footprint_polygon
 from .model.regions import coarse_grid, region_polygon
@@ -25,13 +25,6 @@ FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "path", "
                  "belief_region")
 #: probabilities of the belief regions written into every plan
 REGION_PROBABILITIES = (0.5, 0.9)
-
-
-def _version() -> str:
-    try:
-        return metadata.version("pde-search")
-    except metadata.PackageNotFoundError:  # pragma: no cover - running from a source tree
-        return "unknown"
 
 
 def _lonlat(frame, xs, ys) -> list[list[float]]:
@@ -113,7 +106,7 @@ def plan_geojson(plan: Plan) -> dict:
             "frame": frame.to_dict(),
             "problem": problem.to_dict(),
             "belief": coarse_grid(problem),
-            "generator": f"pde-search {_version()}",
+            "generator": f"pde-search {__version__}",
         },
         "features": features,
     }

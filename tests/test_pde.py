@@ -77,3 +77,34 @@ def test_optimisation_beats_the_initial_population(experiment):
     assert res.fitness > random_best
     assert 0 < res.fitness < 1
     assert res.curve[-1] == res.fitness
+
+
+@pytest.mark.parametrize("force_one_gene", [False, True])
+@pytest.mark.parametrize("shape", [(40, 24), (260, 800)])  # the second: blocks on all threads
+def test_fused_trial_is_the_numpy_expression_bit_for_bit(force_one_gene, shape):
+    """rand1_bin_trial's kernel reproduces where(take, U_r1 + F (U_r2 - U_r3), U), clipped, from the
+    same random numbers in the same order, and leaves the generator where numpy's draws would
+    (including PCG64's buffered 32-bit half, which integers() uses for small ranges)."""
+    from pde_search.optimizers.pde import PARALLEL_TRIAL_GENES, distinct_partners, rand1_bin_trial
+
+    pop = np.random.default_rng(1).uniform(-5, 20, size=shape)
+    half = shape[1] // 2
+    lower, upper = np.tile([0.0, -np.pi], half), np.tile([15.0, np.pi], half)
+    if shape[0] * shape[1] >= PARALLEL_TRIAL_GENES:
+        assert numba.get_num_threads() > 1  # the parallel path runs
+    rng = np.random.default_rng(3)
+    n, d = pop.shape
+    r = distinct_partners(rng, n)
+    f = rng.uniform(0.1, 0.4, size=(n, d))
+    mutant = pop[r[:, 0]] + f * (pop[r[:, 1]] - pop[r[:, 2]])
+    take = rng.random((n, d)) <= 0.9
+    if force_one_gene:
+        take[np.arange(n), rng.integers(0, d, size=n)] = True
+    expected = np.clip(np.where(take, mutant, pop), lower, upper)
+    mine = np.random.default_rng(3)
+    got = rand1_bin_trial(mine, pop, (0.1, 0.4), 0.9, force_one_gene, lower=lower, upper=upper,
+                          out=np.full(shape, np.nan))
+    assert got.tobytes() == expected.tobytes()
+    assert not np.array_equal(got, np.clip(pop, lower, upper))  # some genes did change
+    assert mine.integers(0, 500, size=5).tolist() == rng.integers(0, 500, size=5).tolist()
+    assert mine.random(3).tobytes() == rng.random(3).tobytes()
