@@ -56,6 +56,9 @@ class PlanRow(Base):
     request: Mapped[dict] = mapped_column(JSON, nullable=False)
     problem: Mapped[dict] = mapped_column(JSON, nullable=False)
     frame: Mapped[dict] = mapped_column(JSON, nullable=False)
+    #: the planning context besides the problem: {"vehicle": {"autopilot", "params"}} (migration 0002;
+    #: None on plans created before it: the default vehicle)
+    spec: Mapped[dict | None] = mapped_column(JSON)
     algorithm: Mapped[str] = mapped_column(String(64), nullable=False)
     population: Mapped[int] = mapped_column(Integer, nullable=False)
     iterations: Mapped[int] = mapped_column(Integer, nullable=False)

@@ -10,13 +10,16 @@ from __future__ import annotations
 import math
 import re
 import secrets
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 
 from pde_search import optimizers
 from pde_search.model.camera import Camera
 from pde_search.model.fitness import runs_per_look
 from pde_search.errors import InvalidParameter
+from pde_search.flight.flown import takeoff_to_first_leg_s
+from pde_search.flight.mission import DEFAULT_MAX_SPEED_MPS
+from pde_search.flight.vehicle import ArduCopter, Vehicle, vehicle_from_spec, vehicle_to_spec
 from pde_search.geo import LocalFrame, check_one_side_of_the_antimeridian
 from pde_search.presets import get_preset
 from pde_search.model.problem import MAX_START_S, Problem, outside_by
@@ -59,7 +62,9 @@ _EDGE_TOLERANCE_M = 1e-6  # positions this close outside the area (projection ro
 
 @dataclass(frozen=True)
 class JobSpec:
-    """Everything a worker needs, plus the normalised request that is stored with the plan."""
+    """Everything a worker needs, plus the normalised request that is stored with the plan.
+
+    vehicle: the autopilot's parameters the flight model predicts the flight with."""
 
     name: str | None
     request: dict
@@ -69,6 +74,40 @@ class JobSpec:
     population: int
     iterations: int
     seed: int
+    vehicle: Vehicle = field(default_factory=ArduCopter)
+
+    def context(self) -> dict:
+        """The plan's ``spec`` column: what the worker needs besides the problem."""
+        return {"vehicle": vehicle_to_spec(self.vehicle)}
+
+
+def with_climb(problem: Problem, last_seen, vehicle: Vehicle) -> Problem:
+    """With a last_seen time, the mission's t0 (the first leg) comes after take-off by the climb to
+    the mission altitude: t_start_s = seconds from last seen to take-off + the climb."""
+    if last_seen is None:
+        return problem  # the paper's convention: last seen when the first leg starts
+    t = problem.t_start_s + takeoff_to_first_leg_s(vehicle, problem.altitude_m)
+    return problem.with_(t_start_s=min(t, MAX_START_S))
+
+
+def build_vehicle(spec, uav_speed_mps: float, speed_field: tuple, algorithm: str) -> Vehicle:
+    """The request's vehicle, checked: parameters by name, and, for the paper's algorithms
+    (whose idealised paths fly at the UAV's speed), a UAV speed the autopilot flies (the
+    flyable planner caps its legs at the vehicle's own limit)."""
+    try:
+        vehicle = vehicle_from_spec(spec.autopilot, spec.params)
+    except InvalidParameter as exc:
+        raise RequestInvalid([error(("body",) + tuple(exc.field.split(".")), exc.reason, "invalid_parameter")]) \
+            from None
+    limit = DEFAULT_MAX_SPEED_MPS[vehicle.autopilot]
+    name = "WPNAV_SPEED's upper limit"
+    if vehicle.autopilot == "px4":
+        limit, name = float(vehicle.MPC_XY_VEL_MAX), "MPC_XY_VEL_MAX"
+    if uav_speed_mps > limit + 1e-9 and not getattr(optimizers.ALGORITHMS[algorithm], "uses_vehicle", False):
+        raise RequestInvalid([error(("body",) + speed_field,
+                                    f"{uav_speed_mps:g} m/s is more than {vehicle.autopilot} flies in a mission "
+                                    f"({name} = {limit:g} m/s)", "invalid_parameter", uav_speed_mps)])
+    return vehicle
 
 
 def request_path(field: str, table: dict[str, tuple], bbox: bool = False) -> tuple:
@@ -302,6 +341,8 @@ def build_custom(req: CustomPlanRequest, settings: Settings) -> JobSpec:
     except InvalidParameter as exc:
         raise core_error(exc, CUSTOM_FIELDS, bbox) from None
     opt = req.optimizer
+    vehicle = build_vehicle(req.vehicle, req.uav.max_speed_mps, ("uav", "max_speed_mps"), opt.algorithm)
+    problem = with_climb(problem, req.last_seen, vehicle)
     population, iterations = effective_budget(opt.algorithm, opt.population, opt.iterations)
     check_sensor(problem)
     check_budget(problem, population, iterations, settings)
@@ -311,8 +352,7 @@ def build_custom(req: CustomPlanRequest, settings: Settings) -> JobSpec:
     normalised["target"]["sigma_m"] = sigma
     normalised["takeoff"] = takeoff
     normalised["optimizer"]["seed"] = seed
-    return JobSpec(req.name, normalised, problem, frame, opt.algorithm, opt.population,
-                   iterations, seed)
+    return JobSpec(req.name, normalised, problem, frame, opt.algorithm, opt.population, iterations, seed, vehicle)
 
 
 def build_preset(req: PresetPlanRequest, settings: Settings) -> JobSpec:
@@ -326,6 +366,8 @@ def build_preset(req: PresetPlanRequest, settings: Settings) -> JobSpec:
     except InvalidParameter as exc:
         raise core_error(exc, PRESET_FIELDS) from None
     opt = req.optimizer
+    vehicle = build_vehicle(req.vehicle, preset.uav_speed_mps, ("scenario",), opt.algorithm)
+    problem = with_climb(problem, req.last_seen, vehicle)
     population, iterations = effective_budget(opt.algorithm, opt.population, opt.iterations)
     check_budget(problem, population, iterations, settings)
     seed = _seed(opt.seed)
@@ -335,7 +377,8 @@ def build_preset(req: PresetPlanRequest, settings: Settings) -> JobSpec:
     normalised["optimizer"]["seed"] = seed
     normalised["takeoff"] = takeoff
     normalised["looks"] = problem.looks
-    return JobSpec(req.name, normalised, problem, preset.frame, opt.algorithm, opt.population, iterations, seed)
+    return JobSpec(req.name, normalised, problem, preset.frame, opt.algorithm, opt.population, iterations, seed,
+                   vehicle)
 
 
 def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Settings) -> JobSpec:

@@ -45,6 +45,7 @@ class ClaimedJob:
     max_attempts: int
     problem: dict
     frame: dict
+    spec: dict | None
     algorithm: str
     population: int
     iterations: int
@@ -66,7 +67,7 @@ def claim(Session: sessionmaker[Session], worker_id: str, lease_s: float) -> Cla
                     lease_expires_at=_lease(now, lease_s), started_at=now, updated_at=now, finished_at=None,
                     progress_iteration=None, progress_best=None, progress_at=None)
             .returning(plans.c.id, plans.c.attempts, plans.c.failures, plans.c.max_attempts, plans.c.problem,
-                       plans.c.frame, plans.c.algorithm, plans.c.population, plans.c.iterations, plans.c.seed))
+                       plans.c.frame, plans.c.spec, plans.c.algorithm, plans.c.population, plans.c.iterations, plans.c.seed))
     with Session() as db:
         row = db.execute(stmt).first()
         if row is None:
@@ -75,7 +76,7 @@ def claim(Session: sessionmaker[Session], worker_id: str, lease_s: float) -> Cla
         db.execute(insert(attempts_t).values(plan_id=row.id, attempt=row.attempts, worker=worker_id, started_at=now,
                                              outcome="running"))
         db.commit()
-    return ClaimedJob(row.id, row.attempts, row.failures, row.max_attempts, row.problem, row.frame, row.algorithm,
+    return ClaimedJob(row.id, row.attempts, row.failures, row.max_attempts, row.problem, row.frame, row.spec, row.algorithm,
                       row.population, row.iterations, row.seed)
 
 

@@ -71,11 +71,25 @@ class CameraSpec(RequestModel):
 
 
 class OptimizerSpec(RequestModel):
-    algorithm: str = Field("pde", min_length=1, max_length=64,
-                           description="one of pde_search.optimizers.ALGORITHMS (see GET /scenarios)")
+    algorithm: str = Field("flyable_pde", min_length=1, max_length=64,
+                           description="one of pde_search.optimizers.ALGORITHMS (see GET /scenarios); default "
+                                       "flyable_pde, which plans what the vehicle will really fly")
     population: int = Field(500, ge=4, le=MAX_POPULATION)
     iterations: int = Field(100, ge=0, le=MAX_ITERATIONS)
     seed: int | None = Field(None, ge=0, le=MAX_SEED, description="random seed; drawn and recorded if omitted")
+
+
+class VehicleSpec(RequestModel):
+    """The autopilot the mission is planned for: its flight model predicts what is flown."""
+
+    autopilot: Literal["ardupilot", "px4"] = Field(
+        "ardupilot", description="ardupilot (ArduCopter 4.x: the flight model validated against real autopilot "
+                                 "flights) or px4 (modelled from its documentation, unvalidated)")
+    params: dict[str, float] = Field(
+        default_factory=dict, max_length=64,
+        description="the autopilot's parameters that shape the flight, by their own names and units, over the "
+                    "defaults (e.g. {\"WPNAV_SPEED\": 800, \"WPNAV_ACCEL\": 250, \"WPNAV_RADIUS\": 200} for ArduCopter, "
+                    "{\"MPC_XY_VEL_MAX\": 12} for PX4); an unknown name is an error")
 
 
 class Grid(RequestModel):
@@ -99,8 +113,10 @@ class CustomPlanRequest(RequestModel):
     target: Target = Field(default_factory=Target)
     uav: UAV
     camera: CameraSpec = Field(default_factory=CameraSpec)
-    looks: int = Field(30, ge=1, le=MAX_LOOKS, description="number of looks N")
-    dt_s: float = Field(1.0, gt=0, le=3600, description="time between looks (s)")
+    looks: int = Field(30, ge=1, le=MAX_LOOKS, description="number of looks N: the camera takes a photo every "
+                       "dt_s from the start of the first leg, N at most (the sortie's time budget N dt_s)")
+    dt_s: float = Field(1.0, ge=0.05, le=3600, description="time between looks (s): the camera's interval")
+    vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
     grid: Grid = Field(default_factory=Grid)
 
@@ -121,6 +137,7 @@ class PresetPlanRequest(RequestModel):
                               "(e.g. 1500 for a 25-minute sortie at 1 s)")
     last_seen: float | str | None = Field(None, description=LAST_SEEN_DOC)
     takeoff: str | None = Field(None, max_length=64, description=TAKEOFF_DOC)
+    vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
     grid: Grid = Field(default_factory=Grid)
 
@@ -159,14 +176,31 @@ class ProgressView(BaseModel):
     updated_at: datetime | None
 
 
+class MissionView(BaseModel):
+    duration_s: float = Field(description="predicted flight time from the first leg to the last waypoint (s)")
+    budget_s: float = Field(description="the sortie's time budget, looks x dt_s (s)")
+    looks: int = Field(description="photos taken along the predicted flight (at most the planned looks)")
+    legs: int = Field(description="waypoints of the mission after the start")
+    dt_s: float
+    camera: str
+    t0_after_last_seen_s: float = Field(description="when the first leg starts, seconds after the person was "
+                                                    "last seen")
+
+
 class ResultSummary(BaseModel):
-    detection_probability: float = Field(description="J = P_N, cumulative detection probability after the last look")
-    cumulative_detection: list[float] = Field(description="P_1..P_N")
+    detection_probability: float = Field(description="J in flight: cumulative detection probability after the last "
+                                                     "look the flight model predicts the camera takes")
+    detection_probability_flown: float = Field(description="the same (named for what it is)")
+    detection_probability_ideal: float | None = Field(
+        description="J of the paper's idealised looks (vehicle at waypoint k facing psi_k at k dt), for the "
+                    "algorithms that optimise it; null for flight plans (flyable_pde)")
+    cumulative_detection: list[float] = Field(description="after each flown look, in time order")
+    mission: MissionView | None = None
     elapsed_s: float
     evaluations: int
     algorithm: str
     seed: int
-    looks: int
+    looks: int = Field(description="looks planned (N)")
 
 
 class UploadView(BaseModel):

@@ -17,7 +17,8 @@ from .errors import InvalidParameter
 
 #: the optimisers' names, as registered in ``pde_search.optimizers.ALGORITHMS``; listed here so that
 #: ``--help`` and ``scenarios`` start without importing numba (tests/test_cli.py checks they agree)
-ALGORITHM_NAMES = ("de", "expanding_square", "ga", "gsk", "gwo", "parallel_track", "pde", "pde_seeded", "pso")
+ALGORITHM_NAMES = ("de", "expanding_square", "flyable_pde", "ga", "gsk", "gwo", "parallel_track", "pde", "pde_seeded",
+                   "pso")
 
 
 class ProgressBar:
@@ -234,12 +235,11 @@ def _cmd_plan(args) -> int:
     from .geojson import plan_geojson
 
     plan = _plan_until_done_or_interrupted(job.problem, job.frame, args, algorithm=job.algorithm,
-                                           population=job.population, iterations=job.iterations, seed=job.seed)
+                                           population=job.population, iterations=job.iterations, seed=job.seed,
+                                           vehicle=job.vehicle)
     doc = plan_geojson(plan)
     _write_out(args.out, json.dumps(doc, indent=None if args.compact else 1) + "\n")
-    r = plan.result
-    print(f"{label}: J={r.fitness:.6f} algorithm={r.algorithm} seed={r.seed} "
-          f"evaluations={r.evaluations} time={r.elapsed_s:.2f} s -> {args.out}", file=sys.stderr)
+    print(summary_line(label, doc) + f" -> {args.out}", file=sys.stderr)
     return 0
 
 
@@ -251,6 +251,18 @@ def _read_request(path: str) -> dict:
         raise InvalidParameter("--request", f"cannot read {path}: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise InvalidParameter("--request", f"{path} is not valid JSON: {exc}") from None
+
+
+def summary_line(label: str, doc: dict) -> str:
+    """The one-line summary of a plan: J in flight (and the paper's idealised J), the mission, the run."""
+    p = doc["plan"]
+    ideal = p.get("detection_probability_ideal")
+    m = p["mission"]
+    return (f"{label}: J={p['detection_probability']:.6f} in flight"
+            + (f" (idealised {ideal:.6f})" if ideal is not None else "")
+            + f", {m['looks']} looks, {m['legs']} legs, mission {m['duration_s']:.1f} s (budget {m['budget_s']:g} s)"
+            f"; algorithm={p['algorithm']} seed={p['seed']} evaluations={p['evaluations']} "
+            f"time={p['elapsed_s']:.2f} s")
 
 
 def _cmd_scenarios(args) -> int:
@@ -331,7 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--name", default=None, help="a label for the plan")
     p.add_argument("--sigma-fraction", type=float, default=None,
                    help="initial belief sigma as a fraction of the map side (default 0.5; experiment 0.25)")
-    p.add_argument("--algorithm", default=None, choices=ALGORITHM_NAMES, help="default pde")
+    p.add_argument("--algorithm", default=None, choices=ALGORITHM_NAMES,
+                   help="default flyable_pde (plans what the vehicle will really fly); pde and the others are the "
+                        "paper's, scored on its idealised vehicle")
     p.add_argument("--population", type=int, default=None, help="default 500")
     p.add_argument("--iterations", type=int, default=None, help="default 100")
     p.add_argument("--seed", type=int, default=None, help="random seed (recorded in the plan; random if omitted)")

@@ -1,30 +1,54 @@
 """Plan GeoJSON (RFC 7946): the one writer the CLI and the service share.
 
 A FeatureCollection with a top-level foreign member ``plan`` and features whose
-``properties.kind`` is one of ``search_area``, ``last_known_position``,
-``target_track``, ``path``, ``waypoint`` (index 0 = start, 1..N = looks),
-``footprint`` (one per look) and ``belief_region`` (the 50 % and 90 % highest-density
-regions of the belief at mission start, property ``probability``). ``plan.belief`` holds
-the belief at mission start on a coarse grid over the search area (for heat maps, see
-:func:`pde_search.model.regions.coarse_grid`). Coordinates are [lon, lat] in WGS84
-degrees; polygon rings are closed with counter-clockwise exteriors. Headings are compass
-degrees.
+``properties.kind`` is one of:
+
+- ``search_area``, ``last_known_position``, ``target_track`` (the belief's mean from the
+  mission start to its end), ``belief_region`` (the 50 % and 90 % highest-density regions
+  of the belief at mission start, property ``probability``);
+- ``path``: the mission's route, a LineString through its waypoints;
+- ``waypoint`` (index 0 = the start, 1..M the ends of the legs): what the vehicle is told
+  to fly, read back by the mission builder (:mod:`pde_search.flight.mission`): ``x_m``,
+  ``y_m``, ``altitude_m``, ``heading_deg`` (the leg's direction), ``speed_mps`` (the leg's
+  ground speed), ``hold_s``, optional ``yaw_deg`` / ``yaw_rate_dps`` / ``yaw_direction``
+  (a hover that turns the camera), ``t_s`` (predicted time the autopilot reports it
+  reached, seconds after the first leg starts);
+- ``flown_track``: the trajectory the flight model predicts (LineString at 2 Hz, with
+  ``t_s`` and ``heading_deg`` per vertex);
+- ``look`` (index 1..n): where each photo is taken, facing where (``heading_deg``), when
+  (``t_s`` after the first leg starts), with its ``p_d`` and the ``cumulative_detection``
+  after it; ``footprint``: each look's camera footprint (property ``look``);
+- ``ideal_path`` (the paper's algorithms only): the idealised path they optimised, one
+  vertex per look.
+
+``plan`` carries ``detection_probability`` (J in flight: of the predicted looks, the
+number every plan is judged by; = ``detection_probability_flown``),
+``detection_probability_ideal`` (J of the paper's idealised looks, for the algorithms that
+optimise it; null for flight plans), both cumulative curves, ``mission`` (duration, looks,
+legs, time budget), ``vehicle`` (autopilot and parameters of the prediction), ``belief``
+(the belief at mission start on a coarse grid, :func:`pde_search.model.regions.coarse_grid`),
+``frame``, ``problem``, the algorithm's run and ``format`` (2; format 1 plans had one
+waypoint per look and no flown prediction). Coordinates are [lon, lat] in WGS84 degrees;
+polygon rings are closed with counter-clockwise exteriors. Headings are compass degrees.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from . import __version__
-
-from .model.camera import footprint_polygon
-from .model.regions import coarse_grid, region_polygon
 from .geo import compass_deg
+from .model.regions import coarse_grid, region_polygon
 from .planner import Plan
 
-FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "path", "waypoint", "footprint",
-                 "belief_region")
+FORMAT = 2
+FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "belief_region", "path", "waypoint",
+                 "flown_track", "look", "footprint", "ideal_path")
 #: probabilities of the belief regions written into every plan
 REGION_PROBABILITIES = (0.5, 0.9)
+#: vertices per second of the flown_track feature (fewer for a mission so long that it would pass
+#: MAX_TRACK_VERTICES)
+TRACK_RATE_HZ = 2.0
+MAX_TRACK_VERTICES = 5000
 
 
 def _lonlat(frame, xs, ys) -> list[list[float]]:
@@ -36,15 +60,23 @@ def _feature(geometry: dict, **properties) -> dict:
     return {"type": "Feature", "geometry": geometry, "properties": properties}
 
 
+def _ring(frame, poly) -> list[list[float]]:
+    return _lonlat(frame, list(poly[:, 0]) + [poly[0, 0]], list(poly[:, 1]) + [poly[0, 1]])
+
+
+def _floats(a) -> list[float]:
+    return [float(v) for v in a]
+
+
 def plan_geojson(plan: Plan) -> dict:
     """The plan as a GeoJSON FeatureCollection dictionary (JSON-serialisable)."""
-    problem, frame, res = plan.problem, plan.frame, plan.result
-    path = res.path
-    n = problem.looks
+    problem, frame, res, flight = plan.problem, plan.frame, plan.result, plan.flight
     dt = problem.dt_s
-    curve = [float(v) for v in res.curve]
     w, h = problem.width_m, problem.height_m
     vx, vy = problem.target_velocity_xy_mps
+    fplan, traj, looks = flight.plan, flight.trajectory, flight.looks
+    curve = _floats(plan.flown_curve)
+    vehicle_index = int(looks.vehicle[0]) if len(looks) else 0
 
     features = [
         _feature(
@@ -57,34 +89,18 @@ def plan_geojson(plan: Plan) -> dict:
             sigma_m=problem.sigma_m,
         ),
     ]
-    k = np.arange(n + 1)
-    t_belief = problem.t_start_s + k * dt  # belief time: seconds since last seen
+    end = max(traj.duration_s, problem.looks * dt)
+    t_mission = np.linspace(0.0, end, min(problem.looks, MAX_TRACK_VERTICES) + 1)  # a straight line: few vertices
+    t_belief = problem.t_start_s + t_mission  # seconds since last seen
     features.append(
         _feature(
             {"type": "LineString",
              "coordinates": _lonlat(frame, problem.mu0_xy[0] + t_belief * vx, problem.mu0_xy[1] + t_belief * vy)},
             kind="target_track", speed_mps=float(np.hypot(vx, vy)),
             course_deg=compass_deg(float(np.arctan2(vy, vx))) if (vx or vy) else None,
-            t_s=[float(t) for t in k * dt],
+            t_s=_floats(t_mission),
         )
     )
-    wp = _lonlat(frame, path.xs, path.ys)
-    features.append(_feature({"type": "LineString", "coordinates": wp}, kind="path", looks=n))
-    for i in range(n + 1):
-        features.append(
-            _feature(
-                {"type": "Point", "coordinates": wp[i]},
-                kind="waypoint", index=i, t_s=float(i * dt), x_m=float(path.xs[i]), y_m=float(path.ys[i]),
-                heading_deg=compass_deg(float(path.psis[i])), altitude_m=problem.altitude_m,
-                cumulative_detection=0.0 if i == 0 else curve[i - 1],
-            )
-        )
-    shape = problem.footprint
-    for i in range(1, n + 1):
-        poly = footprint_polygon(shape, path.xs[i], path.ys[i], path.psis[i])
-        ring = _lonlat(frame, list(poly[:, 0]) + [poly[0, 0]], list(poly[:, 1]) + [poly[0, 1]])
-        features.append(_feature({"type": "Polygon", "coordinates": [ring]}, kind="footprint", look=i,
-                                 t_s=float(i * dt)))
     for p in REGION_PROBABILITIES:
         radius, ring = region_polygon(problem, p)
         xs, ys = zip(*ring)
@@ -92,17 +108,79 @@ def plan_geojson(plan: Plan) -> dict:
                                  probability=p, radius_m=float(radius),
                                  t_since_last_seen_s=float(problem.t_start_s)))
 
+    # the mission: its route and waypoints
+    wxy = fplan.waypoints_xy
+    wp = _lonlat(frame, wxy[:, 0], wxy[:, 1])
+    features.append(_feature({"type": "LineString", "coordinates": wp}, kind="path", legs=len(fplan.legs),
+                             length_m=fplan.path_length_m(), vehicle=vehicle_index))
+    headings = [compass_deg(fplan.start_psi())]
+    speed = None
+    for i, leg in enumerate(fplan.legs):
+        dx, dy = wxy[i + 1] - wxy[i]
+        headings.append(compass_deg(float(np.arctan2(dy, dx))) if np.hypot(dx, dy) > 1e-9 else headings[-1])
+    for i in range(len(wxy)):
+        props = dict(kind="waypoint", index=i, x_m=float(wxy[i, 0]), y_m=float(wxy[i, 1]), heading_deg=headings[i],
+                     altitude_m=float(fplan.altitude_m), t_s=0.0 if i == 0 else float(traj.reached_s[i - 1]),
+                     vehicle=vehicle_index)
+        if i > 0:
+            leg = fplan.legs[i - 1]
+            speed = leg.speed_mps if leg.speed_mps is not None else speed
+            props.update(speed_mps=None if speed is None else float(speed), hold_s=float(leg.hold_s))
+            if leg.yaw is not None:
+                props.update(yaw_deg=float(leg.yaw.heading_deg), yaw_rate_dps=float(leg.yaw.rate_dps),
+                             yaw_direction=int(leg.yaw.direction))
+        features.append(_feature({"type": "Point", "coordinates": wp[i]}, **props))
+
+    # what the flight model predicts: the trajectory, the looks and their footprints
+    track = traj.track(min(TRACK_RATE_HZ, MAX_TRACK_VERTICES / max(traj.duration_s, 1e-9)))
+    features.append(_feature({"type": "LineString", "coordinates": _lonlat(frame, track.x_m, track.y_m)},
+                             kind="flown_track", t_s=[round(float(t), 3) for t in track.t_s],
+                             heading_deg=[round(float(v), 2) for v in track.heading_deg],
+                             duration_s=float(traj.duration_s), vehicle=vehicle_index))
+    look_xy = _lonlat(frame, looks.x_m, looks.y_m) if len(looks) else []
+    for i in range(len(looks)):
+        t = float(looks.t_s[i] - problem.t_start_s)
+        features.append(_feature(
+            {"type": "Point", "coordinates": look_xy[i]}, kind="look", index=i + 1, t_s=t,
+            x_m=float(looks.x_m[i]), y_m=float(looks.y_m[i]), heading_deg=compass_deg(float(looks.psi_rad[i])),
+            altitude_m=float(looks.altitude_m[i]), p_d=float(looks.p_d[i]), cumulative_detection=curve[i],
+            vehicle=int(looks.vehicle[i])))
+    for i in range(len(looks)):
+        features.append(_feature({"type": "Polygon", "coordinates": [_ring(frame, looks.polygon(i))]},
+                                 kind="footprint", look=i + 1, t_s=float(looks.t_s[i] - problem.t_start_s),
+                                 vehicle=int(looks.vehicle[i])))
+    if plan.idealised:
+        path = res.path
+        features.append(_feature({"type": "LineString", "coordinates": _lonlat(frame, path.xs, path.ys)},
+                                 kind="ideal_path", looks=problem.looks, t_s=_floats(np.arange(len(path.xs)) * dt),
+                                 heading_deg=[compass_deg(float(v)) for v in path.psis]))
+
+    j_flown = plan.detection_probability
     return {
         "type": "FeatureCollection",
         "plan": {
-            "detection_probability": float(res.fitness),
+            "format": FORMAT,
+            "detection_probability": j_flown,
+            "detection_probability_flown": j_flown,
+            "detection_probability_ideal": float(res.fitness) if plan.idealised else None,
             "cumulative_detection": curve,
+            "cumulative_detection_ideal": _floats(res.curve) if plan.idealised else None,
+            "mission": {
+                "duration_s": float(traj.duration_s),
+                "budget_s": float(problem.looks * dt),
+                "looks": len(looks),
+                "legs": len(fplan.legs),
+                "dt_s": float(dt),
+                "camera": "a photo every dt_s from the start of the first leg",
+                "t0_after_last_seen_s": float(problem.t_start_s),
+            },
+            "vehicle": {"autopilot": plan.vehicle.autopilot, "params": plan.vehicle.to_dict()},
             "algorithm": res.algorithm,
             "seed": res.seed,
             "evaluations": int(res.evaluations),
             "iterations": int(res.iterations),
             "elapsed_s": float(res.elapsed_s),
-            "convergence": [float(v) for v in res.history],
+            "convergence": _floats(res.history),
             "frame": frame.to_dict(),
             "problem": problem.to_dict(),
             "belief": coarse_grid(problem),
@@ -110,3 +188,14 @@ def plan_geojson(plan: Plan) -> dict:
         },
         "features": features,
     }
+
+
+#: the members of ``plan`` that a plan's summary (the API's ``result``) repeats
+SUMMARY_KEYS = ("detection_probability", "detection_probability_flown", "detection_probability_ideal",
+                "cumulative_detection", "mission", "elapsed_s", "evaluations", "algorithm", "seed")
+
+
+def plan_summary(doc: dict) -> dict:
+    """The short form of a plan GeoJSON: J in flight (and idealised), the curve, the mission."""
+    plan = doc["plan"]
+    return {**{k: plan[k] for k in SUMMARY_KEYS}, "looks": int(plan["problem"]["looks"])}

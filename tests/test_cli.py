@@ -27,10 +27,13 @@ def test_plan_writes_a_plan_for_every_preset(name, tmp_path: Path):
     r = run("plan", "--scenario", name, "--population", "8", "--iterations", "1", "--seed", "2", "--out", str(out))
     doc = json.loads(out.read_text())
     assert doc["type"] == "FeatureCollection"
-    assert doc["plan"]["seed"] == 2 and doc["plan"]["evaluations"] == 16
+    # the default plans what the vehicle flies: the population, plus every seed candidate it scores first
+    assert doc["plan"]["algorithm"] == "flyable_pde" and doc["plan"]["seed"] == 2
+    assert doc["plan"]["evaluations"] > 16 and doc["plan"]["detection_probability_ideal"] is None
     assert doc["plan"]["problem"]["looks"] == PRESETS[name].looks
     last = r.stderr.strip().splitlines()[-1]
-    assert f"J={doc['plan']['detection_probability']:.6f}" in last and " s " in last
+    assert f"J={doc['plan']['detection_probability']:.6f} in flight" in last and " s " in last
+    assert f"mission {doc['plan']['mission']['duration_s']:.1f} s" in last
 
 
 def test_seeded_cli_runs_are_identical(tmp_path: Path):
@@ -130,7 +133,7 @@ def test_coordinate_flags_are_the_same_search_as_the_request(tmp_path: Path):
         "--out", str(tmp_path / "b.geojson"), "--quiet")
     a, b = (json.loads((tmp_path / n).read_text()) for n in ("a.geojson", "b.geojson"))
     assert a["features"] == b["features"] and a["plan"]["problem"] == b["plan"]["problem"]
-    assert a["plan"]["problem"]["t_start_s"] == 300.0
+    assert a["plan"]["problem"]["t_start_s"] == 300.0 + 10 / 2.5 + 2.0  # + the climb to 10 m after take-off
     r = run("plan", "--lat", "21.05", "--lon", "105.77", "--start-lat", "21.06", "--start-lon", "105.77",
             "--out", str(tmp_path / "c.geojson"), check=False)
     assert r.returncode == 2
@@ -149,11 +152,12 @@ def test_last_seen_durations(given):
 
 def test_looks_overrides_the_presets_number_of_looks(tmp_path: Path):
     out = tmp_path / "p.geojson"
-    run("plan", "--scenario", "6", "--looks", "400", "--population", "4", "--iterations", "0", "--seed", "3",
-        "--out", str(out), "--quiet")
+    run("plan", "--scenario", "6", "--looks", "400", "--algorithm", "pde", "--population", "4", "--iterations", "0",
+        "--seed", "3", "--out", str(out), "--quiet")
     doc = json.loads(out.read_text())
     assert doc["plan"]["problem"]["looks"] == 400
-    assert len(doc["plan"]["cumulative_detection"]) == 400
+    assert len(doc["plan"]["cumulative_detection_ideal"]) == 400
+    assert len(doc["plan"]["cumulative_detection"]) == doc["plan"]["mission"]["looks"] <= 400
     r = run("plan", "--scenario", "1", "--looks", "0", "--out", str(tmp_path / "x"), check=False)
     assert r.returncode == 2 and "invalid looks" in r.stderr and "Traceback" not in r.stderr
 

@@ -131,15 +131,17 @@ def test_waypoints_only_where_the_path_turns(pattern_doc):
     """A parallel track has one waypoint per look in the paper's encoding; the mission keeps its corners."""
     looks = pattern_doc["plan"]["problem"]["looks"]
     spec = M.mission_spec(pattern_doc)
-    per_look = waypoints(pattern_doc)
+    (ideal,) = [f for f in pattern_doc["features"] if f["properties"]["kind"] == "ideal_path"]
+    frame = LocalFrame.from_dict(pattern_doc["plan"]["frame"])
+    lon, lat = np.array(ideal["geometry"]["coordinates"]).T
+    per_look = np.column_stack(frame.to_xy(lon, lat))
     assert len(per_look) == looks + 1
     assert len(spec.waypoints) - 1 < looks / 2
-    # every dropped waypoint lies on the mission's route: the route is the same polyline
+    # every point of the idealised path lies on the mission's route: the route is the same polyline
     kept = [(w.x_m, w.y_m) for w in spec.waypoints]
-    for f in per_look:
-        p = np.array([f["properties"]["x_m"], f["properties"]["y_m"]])
+    for p in per_look:
         d = min(_segment_distance(p, np.array(a), np.array(b)) for a, b in zip(kept, kept[1:]))
-        assert d < 1e-6
+        assert d < 1e-3  # (the round trip through lon/lat)
     # and every kept inner waypoint turns
     for a, b, c in zip(spec.waypoints, spec.waypoints[1:], spec.waypoints[2:]):
         u = np.array([b.x_m - a.x_m, b.y_m - a.y_m])

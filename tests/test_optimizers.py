@@ -30,7 +30,8 @@ from pde_search.model.reference import reference_curve
 
 NEW = ["de", "pso", "ga", "gwo", "gsk", "parallel_track", "expanding_square"]
 SEEDED = {"pde_seeded"}  # PDE started from the best pattern paths (tests/test_seeded.py)
-ALL = sorted(ALGORITHMS)
+FLYABLE = {"flyable_pde"}  # flight-plan genes scored on the flown looks (tests/test_flyable.py)
+ALL = sorted(n for n in ALGORITHMS if n not in FLYABLE)  # the paper's comparison: idealised polar paths
 PATTERNS = {"parallel_track", "expanding_square"}
 
 
@@ -52,7 +53,8 @@ def wrap(a):
 
 
 def test_registry_has_every_method_of_the_comparison():
-    assert set(NEW) | {"pde"} | SEEDED == set(ALGORITHMS)
+    assert set(NEW) | {"pde"} | SEEDED | FLYABLE == set(ALGORITHMS)
+    assert {n for n, c in ALGORITHMS.items() if c.uses_vehicle} == FLYABLE
     for name in ALL:
         cls = get_optimizer(name)
         assert cls.name == name
@@ -254,5 +256,6 @@ def test_plans_through_make_plan_and_the_cli(name, tmp_path, capsys):
     assert rc == 0
     doc = json.loads(out.read_text())
     assert doc["plan"]["algorithm"] == name
-    assert doc["plan"]["detection_probability"] == pytest.approx(plan.result.fitness, abs=1e-12)
+    assert doc["plan"]["detection_probability_ideal"] == pytest.approx(plan.result.fitness, abs=1e-12)
+    assert doc["plan"]["detection_probability"] == pytest.approx(plan.detection_probability, abs=1e-12)
     assert len(doc["plan"]["convergence"]) == (1 if name in PATTERNS else 3)

@@ -105,8 +105,9 @@ class Worker:
 
         t0 = time.perf_counter()
         preset = get_preset("experiment")
-        make_plan(preset.problem(cell_m=4.0), preset.frame, population=4, iterations=1, seed=0,
-                  threads=self.threads)
+        for algorithm in ("flyable_pde", "pde"):  # the default and the paper's kernels (and the flight model)
+            make_plan(preset.problem(cell_m=4.0), preset.frame, algorithm=algorithm, population=4, iterations=1,
+                      seed=0, threads=self.threads)
         log.info("worker %s: planner ready in %.2f s", self.id, time.perf_counter() - t0)
 
     def run(self) -> int:
@@ -158,7 +159,8 @@ class Worker:
     def run_job(self, job: queue.ClaimedJob) -> str | None:
         from pde_search.errors import InvalidParameter
         from pde_search.geo import LocalFrame
-        from pde_search.geojson import plan_geojson
+        from pde_search.flight.vehicle import vehicle_from_spec
+        from pde_search.geojson import plan_geojson, plan_summary
         from pde_search.optimizers import Cancelled
         from pde_search.planner import make_plan
         from pde_search.model.problem import Problem
@@ -209,10 +211,12 @@ class Worker:
             try:
                 problem = Problem.from_dict(job.problem)
                 frame = LocalFrame.from_dict(job.frame)
+                vehicle = vehicle_from_spec(**((job.spec or {}).get("vehicle") or {}))
                 plan = make_plan(problem, frame, algorithm=job.algorithm, population=job.population,
-                                 iterations=job.iterations, seed=job.seed, callback=callback, cancel=cancel,
-                                 threads=self.threads)
-                text = json.dumps(plan_geojson(plan), allow_nan=False, separators=(",", ":"))
+                                 iterations=job.iterations, seed=job.seed, vehicle=vehicle, callback=callback,
+                                 cancel=cancel, threads=self.threads)
+                doc = plan_geojson(plan)
+                text = json.dumps(doc, allow_nan=False, separators=(",", ":"))
             except Cancelled:
                 return self._stopped(run)
             except (InvalidParameter, ValueError, TypeError, KeyError) as exc:  # deterministic: same input, same error
@@ -221,13 +225,10 @@ class Worker:
             except Exception as exc:
                 log.exception("worker %s: plan %s attempt %d failed", self.id, job.id, job.attempt)
                 return queue.fail(self.Session, job, self.id, f"{type(exc).__name__}: {exc}", retry=True)
-            r = plan.result
-            summary = {"detection_probability": float(r.fitness),
-                       "cumulative_detection": [float(v) for v in r.curve], "elapsed_s": float(r.elapsed_s),
-                       "evaluations": int(r.evaluations), "algorithm": r.algorithm, "seed": int(r.seed),
-                       "looks": int(problem.looks)}
+            summary = plan_summary(doc)
             if queue.succeed(self.Session, job, self.id, text, summary):
-                log.info("worker %s: plan %s succeeded, J=%.6f in %.2f s", self.id, job.id, r.fitness,
+                log.info("worker %s: plan %s succeeded, J=%.6f in flight in %.2f s", self.id, job.id,
+                         summary["detection_probability"],
                          time.perf_counter() - t0)
                 return "succeeded"
             log.warning("worker %s: plan %s finished after its lease was lost; result discarded", self.id, job.id)

@@ -23,7 +23,9 @@ const KINDS = {
   search_area: { z: 30, legend: "search area", area: true,
     style: { color: "#37474f", weight: 2, fill: false, dashArray: "8 5" } },
   target_track: { z: 40, legend: "person's drift", style: { color: "#ad1457", weight: 2, dashArray: "2 5" } },
-  path: { z: 50, legend: "planned path", style: { color: "#1565c0", weight: 3 } },
+  ideal_path: { z: 45, legend: "idealised path (the paper's model)",
+    style: { color: "#90a4ae", weight: 1.5, dashArray: "4 4" } },
+  path: { z: 50, legend: "mission route (waypoints)", style: { color: "#1565c0", weight: 3 } },
   flown_track: { z: 55, legend: "predicted flown track", style: { color: "#ef6c00", weight: 2.5 } },
   waypoint: { z: 60, point: true,
     style: (p) => ({ radius: p.index === 0 ? 6 : 2.5, color: "#0d47a1", weight: 1.5, fillColor: p.index === 0 ? "#0d47a1" : "#fff",
@@ -427,7 +429,10 @@ function drawPlan(doc) {
 function tooltipText(p) {
   const kind = p.kind || "feature";
   if (kind === "waypoint") return p.index === 0 ? "start" :
-    `look ${p.index} · t ${p.t_s} s · heading ${Math.round(p.heading_deg)}° · P ${(100 * p.cumulative_detection).toFixed(1)} %`;
+    `waypoint ${p.index} · reached at ${p.t_s.toFixed(1)} s · ${p.speed_mps} m/s` +
+    (p.hold_s ? ` · hover ${p.hold_s} s` : "") + (p.yaw_deg !== undefined ? ` · camera to ${Math.round(p.yaw_deg)}°` : "");
+  if (kind === "look")
+    return `look ${p.index} · t ${p.t_s} s · heading ${Math.round(p.heading_deg)}° · P ${(100 * p.cumulative_detection).toFixed(1)} %`;
   if (kind === "footprint") return `footprint of look ${p.look}`;
   if (kind === "belief_region") return `the person is in here with probability ${Math.round(100 * p.probability)} % at take-off`;
   return kind.replace(/_/g, " ");
@@ -483,10 +488,15 @@ function showSummary(doc) {
   const p = doc.plan;
   $("#result-body").hidden = false;
   $("#j-value").textContent = p.detection_probability.toFixed(4);
-  const b = p.belief;
+  const ideal = p.detection_probability_ideal;
+  $("#j-ideal").textContent = (ideal === null || ideal === undefined) ? "" :
+    ` (the paper's idealised model promised ${ideal.toFixed(4)})`;
+  const b = p.belief, m = p.mission;
   const after = b ? b.t_since_last_seen_s : p.problem.t_start_s;
-  $("#belief-note").textContent = `${p.algorithm}, seed ${p.seed}, ${p.problem.looks} looks. Take-off ` +
-    (after > 0 ? `${formatDuration(after)} after last seen` : "when last seen") +
+  $("#belief-note").textContent = `${p.algorithm}, seed ${p.seed}. ` +
+    (m ? `${m.looks} photos along ${m.legs} legs, flight ${formatDuration(m.duration_s)} ` +
+         `(budget ${formatDuration(m.budget_s)}). ` : `${p.problem.looks} looks. `) +
+    "First leg " + (after > 0 ? `${formatDuration(after)} after last seen` : "when last seen") +
     (b ? `: ${(100 * b.mass_in_area).toFixed(0)} % of the belief inside the area.` : ".");
   drawChart(p.cumulative_detection);
   $("#uploads").hidden = state.vehicles.length === 0;
@@ -649,8 +659,9 @@ async function init() {
   if (sc.ok) {
     state.scenarios = sc.data.scenarios; state.algorithms = sc.data.algorithms;
     const algo = field("optimizer.algorithm");
-    for (const a of state.algorithms) algo.add(new Option(a + (a === "pde_seeded" ? " (recommended)" : ""), a));
-    algo.value = state.algorithms.includes("pde_seeded") ? "pde_seeded" : "pde";
+    const best = "flyable_pde";  // plans what the vehicle will really fly
+    for (const a of state.algorithms) algo.add(new Option(a + (a === best ? " (recommended)" : ""), a));
+    algo.value = state.algorithms.includes(best) ? best : "pde";
     for (const s of state.scenarios) $("#preset").add(new Option(s.description, s.name));
   }
   const v = await api("vehicles");

@@ -20,9 +20,22 @@ from .trajectory import FlightPlan, Trajectory, predict
 from .vehicle import ArduCopter, Vehicle
 
 
+#: climb rate to the mission altitude after take-off (m/s): ArduCopter's WPNAV_SPEED_UP default
+#: (250 cm/s) and PX4's MPC_Z_V_AUTO_UP default (3 m/s); no log here covers a take-off, so the
+#: climb time is an estimate: altitude / rate + TAKEOFF_SETTLE_S
+CLIMB_RATE_MPS = {"ardupilot": 2.5, "px4": 3.0}
+TAKEOFF_SETTLE_S = 2.0
+
+
+def takeoff_to_first_leg_s(vehicle: Vehicle, altitude_m: float) -> float:
+    """Seconds from take-off to the start of the first leg (t0): the climb to the mission altitude."""
+    return float(altitude_m) / CLIMB_RATE_MPS[vehicle.autopilot] + TAKEOFF_SETTLE_S
+
+
 def camera_times(duration_s: float, dt_s: float, max_looks: int) -> np.ndarray:
     """Photo times after t0 (s): k dt for k = 1..max_looks while k dt <= duration_s."""
-    n = min(int(max_looks), int(np.floor(duration_s / dt_s + 1e-9)))
+    ratio = duration_s / dt_s + 1e-9
+    n = int(max_looks) if not ratio < max_looks else int(np.floor(ratio))
     return np.arange(1, max(n, 0) + 1, dtype=np.float64) * dt_s
 
 

@@ -28,9 +28,11 @@ Why this layout (from the autopilots' sources and documentation):
 - Waypoints only where the path turns, never one per look: an autopilot slows down for
   every waypoint whatever the turn angle (ArduCopter's S-curves, PX4's acceptance
   radius), so a waypoint every 5 m triples the flight time (``../shared/flight-logs``).
-  :func:`mission_spec` drops waypoints that neither turn the path
-  nor change the speed, hold or yaw (``paths.TURN_TOL_DEG``), so an older plan with one
-  waypoint per look flies its straight runs as single legs.
+  A plan's waypoints (format 2) are its flight plan, which never has a waypoint on a
+  straight run (:func:`pde_search.flight.paths.path_flight_plan`): they are flown as they
+  are, since they are what the flight model predicted. An older plan (format 1, one
+  waypoint per look) is simplified here: waypoints that neither turn the path
+  (``paths.TURN_TOL_DEG``) nor change the speed, hold or yaw are dropped.
 - The camera is triggered on a timer of dt from the start of the first leg; a look is
   every photo after that, so the mission never needs a waypoint per look.
   ArduPilot (4.5 and later) runs MAV_CMD_IMAGE_START_CAPTURE in missions (param1 0 =
@@ -377,7 +379,9 @@ def mission_spec(doc: dict, *, fence_margin_m: float = FENCE_MARGIN_M) -> Missio
     margin = _num(fence_margin_m, "fence_margin_m")
     if not 0 <= margin <= 10_000:
         raise InvalidParameter("fence_margin_m", f"must be in [0, 10000] m, got {margin}")
-    wps, speeds = simplify(wps, speeds)
+    if ((doc.get("plan") or {}).get("format") or 1) < 2:
+        wps, speeds = simplify(wps, speeds)  # a format-1 plan: one waypoint per look
+    # (a format-2 plan's waypoints are its flight plan, exactly what the flight model predicted)
     vehicle = (doc.get("plan") or {}).get("vehicle") or {}
     limits = dict(DEFAULT_MAX_SPEED_MPS)
     params = vehicle.get("params") or {}

@@ -308,3 +308,33 @@ def default_vehicle(autopilot: str) -> Vehicle:
     if autopilot == "px4":
         return PX4()
     raise InvalidParameter("vehicle.autopilot", f"must be 'ardupilot' or 'px4', got {autopilot!r}")
+
+
+def vehicle_from_spec(autopilot: str = "ardupilot", params: dict | None = None, *, strict: bool = True) -> Vehicle:
+    """The vehicle of a request: its autopilot (``ardupilot`` or ``px4``) with ``params``
+    (parameter name -> value, in the autopilot's own units, e.g. ``{"WPNAV_SPEED": 800}``)
+    over the defaults. strict: an unknown parameter name is an error (a misspelt name is
+    never silently ignored). Raises InvalidParameter naming ``vehicle.autopilot`` or
+    ``vehicle.params.<NAME>``."""
+    base = default_vehicle(autopilot)
+    cls = type(base)
+    known = {f.name for f in fields(cls)}
+    params = dict(params or {})
+    for name, value in params.items():
+        if name not in known:
+            if strict:
+                raise InvalidParameter(f"vehicle.params.{name}",
+                                       f"unknown {autopilot} parameter; known: {', '.join(sorted(known))}")
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InvalidParameter(f"vehicle.params.{name}", f"must be a number, got {value!r}")
+    try:
+        return cls.from_params(params)
+    except InvalidParameter as exc:  # vehicle.NAME -> vehicle.params.NAME
+        name = exc.field.split(".", 1)[-1]
+        raise InvalidParameter(f"vehicle.params.{name}", exc.reason) from None
+
+
+def vehicle_to_spec(vehicle: Vehicle) -> dict:
+    """``{"autopilot", "params"}``: what :func:`vehicle_from_spec` reads back."""
+    return {"autopilot": vehicle.autopilot, "params": vehicle.to_dict()}

@@ -8,12 +8,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields, replace
 
-from .belief import check_belief
 from .camera import Camera, detection_probability, footprint_shape
 from ..errors import InvalidParameter
 
 #: Largest number of looks a problem may have (a sanity bound, not a physical one).
 MAX_LOOKS = 2000
+#: Shortest and longest time between looks (s): 20 frames a second to an hour.
+MIN_DT_S, MAX_DT_S = 0.05, 3600.0
 #: Latest mission start after the person was last seen (s): 7 days.
 MAX_START_S = 7 * 24 * 3600.0
 #: Most grid cells along one side: the belief's 1-D masses and the evaluators' row counters have this length.
@@ -92,6 +93,9 @@ class Problem:
             v = _finite(name, getattr(self, name))
             if v <= 0:
                 raise InvalidParameter(name, f"must be positive, got {v}")
+        if not MIN_DT_S <= self.dt_s <= MAX_DT_S:
+            raise InvalidParameter("dt_s", f"must be in [{MIN_DT_S:g}, {MAX_DT_S:g}] s between looks (a camera "
+                                           f"interval), got {self.dt_s}")
         rmin = _finite("rho_min_m", self.rho_min_m)
         if rmin < 0 or rmin > self.rho_max_m:
             raise InvalidParameter("rho_min_m", f"must be in [0, rho_max_m={self.rho_max_m}], got {rmin}")
@@ -132,6 +136,8 @@ class Problem:
             raise InvalidParameter("target_velocity_xy_mps",
                                    f"the target would drift {drift / 1000:.4g} km by the last look ({speed:g} m/s x "
                                    f"{t0 + self.looks * self.dt_s:g} s); at most {MAX_DRIFT_M / 1000:g} km")
+        from .belief import check_belief  # numpy: not for commands that only describe problems
+
         check_belief(self.width_m, self.height_m, self.mu0_xy, self.sigma_m)
 
     # --------------------------------------------------------------- derived

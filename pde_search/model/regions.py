@@ -60,7 +60,8 @@ def mass_within(problem: Problem, radius_m: float) -> float:
     theta = (np.arange(_ANGLES) + 0.5) * (2.0 * math.pi / _ANGLES)
     d = _edge_distances(problem, theta)
     s2 = 2.0 * problem.sigma_m**2
-    inside = np.mean(-np.expm1(-np.minimum(radius_m, d) ** 2 / s2))
+    with np.errstate(divide="ignore"):  # sigma so small that s2 underflows to 0: the disc holds everything
+        inside = np.mean(-np.expm1(-np.minimum(radius_m, d) ** 2 / s2))
     return float(inside / area_mass(problem))
 
 

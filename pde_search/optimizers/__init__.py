@@ -4,6 +4,7 @@ from __future__ import annotations
 from ..errors import InvalidParameter
 from .base import Cancelled, OptimizeResult, Optimizer, Progress
 from .de import CartesianDE
+from .flyable import FlyablePDE
 from .ga import GA
 from .gsk import GSK
 from .gwo import GWO
@@ -15,7 +16,8 @@ from .seeded import PatternSeededPDE
 #: name -> optimiser class. Other algorithms register here beside PDE.
 ALGORITHMS: dict[str, type[Optimizer]] = {
     cls.name: cls
-    for cls in (PolarDE, CartesianDE, PSO, GA, GWO, GSK, ParallelTrack, ExpandingSquare, PatternSeededPDE)
+    for cls in (FlyablePDE, PolarDE, CartesianDE, PSO, GA, GWO, GSK, ParallelTrack, ExpandingSquare,
+                PatternSeededPDE)
 }
 
 
@@ -27,6 +29,6 @@ def get_optimizer(name: str) -> type[Optimizer]:
 
 
 __all__ = [
-    "ALGORITHMS", "Cancelled", "ExpandingSquare", "OptimizeResult", "Optimizer", "ParallelTrack", "PatternSeededPDE",
+    "ALGORITHMS", "Cancelled", "ExpandingSquare", "FlyablePDE", "OptimizeResult", "Optimizer", "ParallelTrack", "PatternSeededPDE",
     "PolarDE", "Progress", "get_optimizer",
 ]

@@ -16,9 +16,12 @@ from typing import Callable, ClassVar, NamedTuple
 import numpy as np
 
 from ..errors import InvalidParameter
+from ..flight.trajectory import FlightPlan
 from ..model.fitness import FastEvaluator
-from ..model.path import Path, gene_bounds, uniform_genes
+from ..model.looks import Looks
+from ..model.path import Path
 from ..model.problem import Problem
+from .encoding import Encoding, PolarEncoding
 
 
 class Progress(NamedTuple):
@@ -36,18 +39,24 @@ class Cancelled(Exception):
 
 @dataclass
 class OptimizeResult:
-    """Best path found. fitness = J = P_N; curve = P_1..P_N; elapsed_s wall time (s)."""
+    """Best genes found and what they decode to. path: the paper's path (polar encoding), or
+    flight_plan: the legs (flight-plan encoding); looks: the looks J is computed on (the
+    idealised looks of a path, the predicted flown looks of a flight plan); fitness = J;
+    curve = the cumulative detection probability after each look (time order); elapsed_s
+    wall time (s)."""
 
     algorithm: str
     seed: int
     genes: np.ndarray
-    path: Path
+    path: Path | None
     fitness: float
     curve: np.ndarray
     evaluations: int
     iterations: int
     elapsed_s: float
     history: list[float] = field(default_factory=list)
+    looks: Looks | None = None
+    flight_plan: FlightPlan | None = None
 
 
 class Optimizer:
@@ -62,6 +71,8 @@ class Optimizer:
     name: ClassVar[str] = "base"
     #: whether this optimiser uses ``population`` and ``iterations`` (patterns do not)
     iterative: ClassVar[bool] = True
+    #: whether it plans for a vehicle's flight model (takes ``vehicle=``): its genes are a flight plan
+    uses_vehicle: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -71,6 +82,7 @@ class Optimizer:
         iterations: int = 100,
         seed: int | None = None,
         evaluator: FastEvaluator | None = None,
+        encoding: Encoding | None = None,
         callback: Callable[[Progress], None] | None = None,
         cancel: Callable[[], bool] | None = None,
     ):
@@ -85,8 +97,9 @@ class Optimizer:
         self.iterations = int(iterations)
         self.seed = int(np.random.SeedSequence().entropy % (2**31)) if seed is None else int(seed)
         self.rng = np.random.default_rng(self.seed)
-        self.evaluator = evaluator if evaluator is not None else FastEvaluator(problem)
-        self.lower, self.upper = gene_bounds(problem)
+        self.encoding = encoding if encoding is not None else self.make_encoding(problem, evaluator)
+        self.evaluator = self.encoding.evaluator
+        self.lower, self.upper = self.encoding.lower, self.encoding.upper
         self.callback = callback
         self.cancel = cancel
         self.iteration = 0
@@ -95,14 +108,18 @@ class Optimizer:
         self.history: list[float] = []
         self._evaluations0 = self.evaluator.evaluations
 
+    def make_encoding(self, problem: Problem, evaluator: FastEvaluator | None) -> Encoding:
+        """The encoding used when none is given: the paper's polar genes."""
+        return PolarEncoding(problem, evaluator)
+
     # ---------------------------------------------------------------- helpers
     @property
     def evaluations(self) -> int:
         return self.evaluator.evaluations - self._evaluations0
 
     def evaluate(self, genes: np.ndarray) -> np.ndarray:
-        """Fitness of a (P, 2N) gene array, in parallel; tracks the best seen."""
-        fit = self.evaluator.population_fitness(genes)
+        """Fitness of a (P, D) gene array, in parallel; tracks the best seen."""
+        fit = self.encoding.population_fitness(genes)
         b = int(np.argmax(fit))
         if fit[b] > self.best_fitness:
             self.best_fitness = float(fit[b])
@@ -110,7 +127,7 @@ class Optimizer:
         return fit
 
     def random_genes(self, n: int) -> np.ndarray:
-        return uniform_genes(self.problem, self.rng, n)
+        return self.encoding.random(self.rng, n)
 
     def clip(self, genes: np.ndarray) -> np.ndarray:
         return np.clip(genes, self.lower, self.upper)
@@ -139,17 +156,19 @@ class Optimizer:
             self.iteration += 1
             self._report()
         evaluations = self.evaluations
-        path = Path.from_genes(self.problem, self.best_genes)
-        curve = self.evaluator.curve(path.xs, path.ys, path.psis)
+        decoded = self.encoding.decode(self.best_genes)
+        curve = decoded.curve
         return OptimizeResult(
             algorithm=self.name,
             seed=self.seed,
             genes=self.best_genes,
-            path=path,
-            fitness=float(curve[-1]),
+            path=decoded.path,
+            fitness=float(curve[-1]) if len(curve) else float(self.evaluator.fixed_fitness),
             curve=curve,
             evaluations=evaluations,
             iterations=self.iteration,
             elapsed_s=time.perf_counter() - t0,
             history=list(self.history),
+            looks=decoded.looks,
+            flight_plan=decoded.flight_plan,
         )

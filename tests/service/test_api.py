@@ -33,8 +33,9 @@ def test_post_returns_202_with_location_and_links(client):
     assert plan["created_at"].endswith("Z") and plan["started_at"] is None and plan["finished_at"] is None
     # normalised: the preset's sigma fraction and every default written out
     assert plan["request"] == {"name": None, "scenario": "experiment", "sigma_fraction": 0.25,
-                               "optimizer": {"algorithm": "pde", "population": 40, "iterations": 10, "seed": 1},
-                               "grid": {"cell_m": 1.0}, "last_seen": None, "takeoff": None}
+                               "optimizer": {"algorithm": "flyable_pde", "population": 40, "iterations": 10, "seed": 1},
+                               "grid": {"cell_m": 1.0}, "last_seen": None, "takeoff": None, "looks": 30,
+                               "vehicle": {"autopilot": "ardupilot", "params": {}}}
     assert plan["problem"]["mu0_xy"] == [50.0, 70.0] and plan["problem"]["sigma_m"] == 20.0
 
 
@@ -46,7 +47,8 @@ def test_geojson_404_and_409(client):
     assert r.status_code == 409 and "queued" in r.json()["detail"]
 
 
-def test_custom_request_defaults_are_the_papers(client):
+def test_custom_request_defaults(client):
+    """The paper's camera, looks and budget; the flyable planner."""
     body = {"last_known": dict(LKP),
             "search_area": {"center": dict(LKP), "width_m": 100, "height_m": 60},
             "target": {"speed_mps": 2.0, "course_deg": 90},
@@ -57,7 +59,7 @@ def test_custom_request_defaults_are_the_papers(client):
     req, prob = plan["request"], plan["problem"]
     assert req["camera"] == {"hfov_deg": 80.0, "vfov_deg": 60.0, "tilt_deg": 30.0, "ttp": 47.327, "v50": 2.7}
     assert req["target"]["area_m2"] == 0.25 and req["target"]["sigma_m"] == 15.0  # 25% of the shorter side
-    assert req["optimizer"]["algorithm"] == "pde" and req["optimizer"]["population"] == 500
+    assert req["optimizer"]["algorithm"] == "flyable_pde" and req["optimizer"]["population"] == 500
     assert req["optimizer"]["iterations"] == 100 and isinstance(req["optimizer"]["seed"], int)
     assert req["looks"] == 30 and req["dt_s"] == 1.0 and req["grid"] == {"cell_m": 1.0}
     assert prob["width_m"] == 100 and prob["height_m"] == 60

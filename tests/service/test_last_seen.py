@@ -7,9 +7,18 @@ from datetime import datetime, timedelta, timezone
 import pytest
 from pyproj import Geod
 
+from pde_search.flight.flown import takeoff_to_first_leg_s
+from pde_search.flight.vehicle import ArduCopter
+
 from .test_validation import LKP, mutated, valid_request
 
 GEOD = Geod(ellps="WGS84")
+
+
+def climb(body) -> float:
+    """Take-off to the first leg: the climb to the request's altitude (the plan's t0 comes that much later)."""
+    altitude = (body.get("uav") or {}).get("altitude_m", 6.5) if "scenario" not in body else 6.5
+    return takeoff_to_first_leg_s(ArduCopter(), altitude)
 
 
 def post(client, body):
@@ -30,8 +39,9 @@ def only_error(r) -> dict:
 
 
 def test_seconds_before_takeoff(client):
-    prob, req = problem_of(client, mutated(("last_seen", 1800)))
-    assert prob["t_start_s"] == 1800.0 and req["last_seen"] == 1800 and req["takeoff"] is None
+    body = mutated(("last_seen", 1800))
+    prob, req = problem_of(client, body)
+    assert prob["t_start_s"] == 1800.0 + climb(body) and req["last_seen"] == 1800 and req["takeoff"] is None
     prob, req = problem_of(client, valid_request())
     assert prob["t_start_s"] == 0.0 and req["last_seen"] is None
 
@@ -39,7 +49,7 @@ def test_seconds_before_takeoff(client):
 def test_iso_time_with_takeoff_and_default_now(client):
     body = mutated(("last_seen", "2026-12-14T09:20:00+07:00"), ("takeoff", "2026-12-14T02:45:30Z"))
     prob, req = problem_of(client, body)
-    assert prob["t_start_s"] == 25 * 60 + 30.0
+    assert prob["t_start_s"] == 25 * 60 + 30.0 + climb(body)
     assert req["takeoff"] == "2026-12-14T02:45:30+00:00"
     seen = datetime.now(timezone.utc) - timedelta(minutes=40)
     before = datetime.now(timezone.utc)
@@ -47,14 +57,15 @@ def test_iso_time_with_takeoff_and_default_now(client):
     after = datetime.now(timezone.utc)
     takeoff = datetime.fromisoformat(req["takeoff"])  # "now" is recorded: posting it again reproduces the plan
     assert before <= takeoff <= after
-    assert prob["t_start_s"] == pytest.approx((takeoff - seen).total_seconds(), abs=1e-6)
+    assert prob["t_start_s"] == pytest.approx((takeoff - seen).total_seconds() + climb(body), abs=1e-6)
     assert problem_of(client, mutated(("last_seen", req["last_seen"]), ("takeoff", req["takeoff"])))[0] == prob
 
 
 def test_presets_take_it_too(client):
     r = post(client, {"scenario": "experiment", "last_seen": 600, "optimizer": {"population": 8, "iterations": 1}})
     assert r.status_code == 202
-    assert client.get(f"/plans/{r.json()['id']}").json()["problem"]["t_start_s"] == 600.0
+    # the experiment flies at 6.5 m: the climb to it comes after take-off
+    assert client.get(f"/plans/{r.json()['id']}").json()["problem"]["t_start_s"] == 600.0 + climb({"scenario": 1})
 
 
 @pytest.mark.parametrize("changes, field, pattern", [

@@ -178,7 +178,7 @@ def test_plan_on_the_map_in_a_real_browser(browser, server, vehicle, tmp_path):
     page.click("#token-save")
     page.wait_for_function("() => window.pde && window.pde.ready")
     assert page.evaluate("localStorage.getItem('pde-search-token')") == TOKEN
-    assert page.input_value("[data-path='optimizer.algorithm']") == "pde_seeded"
+    assert page.input_value("[data-path='optimizer.algorithm']") == "flyable_pde"
 
     place_search(page)
     # a 422 beside its field
@@ -207,20 +207,24 @@ def test_plan_on_the_map_in_a_real_browser(browser, server, vehicle, tmp_path):
     page.click("#plan-button")
     page.wait_for_selector("#result-status.succeeded", timeout=60000)
     page.wait_for_selector("#result-body:not([hidden])")
-    looks = 20
-    assert count(page, "path.kind-path") == 1
-    assert count(page, "path.kind-footprint") == looks
-    assert count(page, "path.kind-waypoint") == looks + 1
+    plan_id = page.evaluate("window.pde.planId")
+    api = httpx.Client(base_url=server, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30)
+    doc = api.get(f"/plans/{plan_id}.geojson").json()
+    drawn = lambda kind: sum(f["properties"]["kind"] == kind for f in doc["features"])  # noqa: E731
+    looks = doc["plan"]["mission"]["looks"]
+    assert 0 < looks <= 20
+    assert count(page, "path.kind-path") == count(page, "path.kind-flown_track") == 1
+    assert count(page, "path.kind-footprint") == count(page, "path.kind-look") == looks
+    assert count(page, "path.kind-waypoint") == drawn("waypoint") == doc["plan"]["mission"]["legs"] + 1
     assert count(page, "path.kind-search_area") == 1 and count(page, "path.kind-belief_region") == 2
     assert count(page, "img.heatmap") == 1 and painted_pixels(page) > 100
     assert count(page, "#chart polyline.curve") == 1
     assert len(page.get_attribute("#chart polyline.curve", "points").split()) == looks + 1
     j = float(page.inner_text("#j-value"))
-    plan_id = page.evaluate("window.pde.planId")
-    api = httpx.Client(base_url=server, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30)
     plan = api.get(f"/plans/{plan_id}").json()
     assert plan["name"] == "browser test" and round(plan["result"]["detection_probability"], 4) == j
-    assert plan["problem"]["t_start_s"] == 60.0 and plan["request"]["uav"]["altitude_m"] == 12
+    # one minute from last seen to take-off, then the climb to 12 m before the first leg
+    assert plan["problem"]["t_start_s"] == 60.0 + 12 / 2.5 + 2.0 and plan["request"]["uav"]["altitude_m"] == 12
 
     # downloads: the GeoJSON is the API's, the .plan opens in MAVSDK's QGroundControl importer
     with page.expect_download() as d:

@@ -18,7 +18,9 @@ from pde_search.geojson import plan_geojson
 from pde_search.planner import make_plan
 from pde_search.presets import EXPERIMENT_LKP, get_preset
 from pde_search.model.problem import Problem
-from pde_search.model.reference import reference_curve
+from pde_search.model.belief import Belief
+from pde_search.model.looks import Looks
+from pde_search.model.reference import looks_curve
 
 from .conftest import EXPERIMENT_SMALL, TestClient, settings_for, wait_for
 
@@ -77,7 +79,9 @@ def test_end_to_end_field_experiment(sqlite_url, start_api, start_worker):
     doc = r.json()
     assert doc["type"] == "FeatureCollection"
     kinds = [f["properties"]["kind"] for f in doc["features"]]
-    assert kinds.count("waypoint") == 31 and kinds.count("footprint") == 30 and "search_area" in kinds
+    n = doc["plan"]["mission"]["looks"]
+    assert kinds.count("waypoint") == doc["plan"]["mission"]["legs"] + 1 and "search_area" in kinds
+    assert kinds.count("look") == kinds.count("footprint") == n and 25 <= n <= 30
     for f in doc["features"]:
         geom = f["geometry"]
         assert shape(geom).is_valid
@@ -94,14 +98,16 @@ def test_end_to_end_field_experiment(sqlite_url, start_api, start_worker):
     assert 0 < j < 1
     assert j == plan["result"]["detection_probability"] == plan["detection_probability"]
     assert j == doc["plan"]["cumulative_detection"][-1] == plan["result"]["cumulative_detection"][-1]
-    # J is the detection probability of the flown path, by the slow reference evaluator
+    # J is the detection probability of the looks the plan says will be flown, by the slow reference
+    # evaluator: their poses and times as the GeoJSON lists them
     problem = Problem.from_dict(doc["plan"]["problem"])
-    wps = sorted((f["properties"] for f in doc["features"] if f["properties"]["kind"] == "waypoint"),
-                 key=lambda p: p["index"])
-    xs = np.array([p["x_m"] for p in wps])
-    ys = np.array([p["y_m"] for p in wps])
-    psis = np.array([math_rad(p["heading_deg"]) for p in wps])
-    assert reference_curve(problem, xs, ys, psis)[-1] == pytest.approx(j, abs=1e-9)
+    looks = sorted((f["properties"] for f in doc["features"] if f["properties"]["kind"] == "look"),
+                   key=lambda p: p["index"])
+    flown = Looks.from_poses([p["x_m"] for p in looks], [p["y_m"] for p in looks],
+                             [math_rad(p["heading_deg"]) for p in looks],
+                             [problem.t_start_s + p["t_s"] for p in looks], camera=problem.camera,
+                             altitude_m=problem.altitude_m)
+    assert looks_curve(Belief(problem), flown)[-1] == pytest.approx(j, abs=1e-9)
     # and the service stored exactly the core's GeoJSON: same request + seed -> same document
     preset = get_preset("experiment")
     local = plan_geojson(make_plan(preset.problem(), preset.frame, population=40, iterations=10, seed=1))
