@@ -65,6 +65,9 @@ class Settings(BaseSettings):
 
     # --- worker / queue
     worker_processes: int = Field(1, ge=1, description="worker processes started by `python -m worker`")
+    worker_nice: int = Field(10, ge=0, le=19, description="CPU priority a worker process lowers itself by (Unix "
+                             "nice): planning is batch work, so the API and /healthz stay responsive on the same "
+                             "machine; 0 keeps the priority")
     planner_threads: int | None = Field(
         None, ge=1, description="numba threads per worker process; default cores // worker_processes")
     lease_s: float = Field(60.0, gt=0, description="job lease (s); renewed every lease_s/3 while running")

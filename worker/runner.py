@@ -264,7 +264,10 @@ def setup_logging(level: str) -> None:
 def run_one(overrides: dict, parent_pid: int | None, level: str) -> int:
     """The worker loop in this process, stopped gracefully by SIGTERM or SIGINT."""
     setup_logging(level)
-    w = Worker(settings_with(overrides), parent_pid=parent_pid)
+    settings = settings_with(overrides)
+    if settings.worker_nice and hasattr(os, "nice"):
+        os.nice(settings.worker_nice)  # planning yields the CPU to the API on a shared machine
+    w = Worker(settings, parent_pid=parent_pid)
     signal.signal(signal.SIGTERM, w.request_stop)
     signal.signal(signal.SIGINT, w.request_stop)
     return w.run()

@@ -52,6 +52,8 @@ BAD = [
     mutated(("optimizer.algorithm", "annealing"), ("looks", "30")),
     mutated(("last_seen", "2026-12-14T09:20:00")),
     {**mutated(), "altitude": 5},
+    mutated(("vehicle", {"params": {"WPNAV_ACCEL": 0}})),
+    mutated(("vehicle", {"autopilot": "px4", "params": {"NAV_ACC_RAD": -3}})),
 ]
 
 

@@ -107,6 +107,20 @@ BAD = [
      "optimizer.algorithm"),
     ("scenario over the compute budget", {"scenario": "6", "optimizer": {"population": 10_000, "iterations": 1000}},
      "optimizer"),
+    # the vehicle: bad flight-model parameters name the parameter (issue 10)
+    ("zero waypoint acceleration", mutated(("vehicle", {"params": {"WPNAV_ACCEL": 0}})), "vehicle.params.WPNAV_ACCEL"),
+    ("negative waypoint speed", mutated(("vehicle", {"params": {"WPNAV_SPEED": -500}})), "vehicle.params.WPNAV_SPEED"),
+    ("NaN waypoint radius", mutated(("vehicle", {"params": {"WPNAV_RADIUS": NAN}})), "vehicle.params.WPNAV_RADIUS"),
+    ("absurd waypoint radius", mutated(("vehicle", {"params": {"WPNAV_RADIUS": 1e9}})), "vehicle.params.WPNAV_RADIUS"),
+    ("absurd jerk", mutated(("vehicle", {"params": {"WPNAV_JERK": 1e6}})), "vehicle.params.WPNAV_JERK"),
+    ("misspelt parameter", mutated(("vehicle", {"params": {"WPNAV_ACEL": 250}})), "vehicle.params.WPNAV_ACEL"),
+    ("PX4 zero acceleration", mutated(("vehicle", {"autopilot": "px4", "params": {"MPC_ACC_HOR": 0}})),
+     "vehicle.params.MPC_ACC_HOR"),
+    ("unknown autopilot", mutated(("vehicle", {"autopilot": "inav"})), "vehicle.autopilot"),
+    ("paper algorithm faster than PX4 flies", mutated(("uav.max_speed_mps", 15),
+                                                      ("vehicle", {"autopilot": "px4"})), "uav.max_speed_mps"),
+    ("scenario with a bad vehicle parameter", {"scenario": "1", "vehicle": {"params": {"WPNAV_ACCEL": -1}}},
+     "vehicle.params.WPNAV_ACCEL"),
 ]
 
 
