@@ -18,7 +18,8 @@ from app.main import create_app
 from .conftest import EXPERIMENT_SMALL, TestClient, settings_for, wait_for
 from .test_workers import status_of
 
-TINY_PLAN = {"scenario": "experiment", "optimizer": {"population": 8, "iterations": 2, "seed": 3}}
+# cheap (the paper's PDE, no seeding, a few evaluations): the service is under test, not the planner
+TINY_PLAN = {"scenario": "experiment", "optimizer": {"algorithm": "pde", "population": 8, "iterations": 2, "seed": 3}}
 
 
 @contextlib.contextmanager

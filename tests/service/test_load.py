@@ -13,7 +13,8 @@ import pytest
 from .conftest import clean_env, free_port, wait_for
 from .test_serve import pde_search_command
 
-TINY_PLAN = {"scenario": "experiment", "optimizer": {"population": 8, "iterations": 1, "seed": 1}}
+# cheap (the paper's PDE, no seeding, a few evaluations): the API is under test, not the planner
+TINY_PLAN = {"scenario": "experiment", "optimizer": {"algorithm": "pde", "population": 8, "iterations": 1, "seed": 1}}
 GETS, POSTS = 300, 50
 
 
