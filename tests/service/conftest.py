@@ -56,8 +56,11 @@ def free_port() -> int:
 
 
 def clean_env(**extra: str) -> dict[str, str]:
-    """The test process's environment without any PDE_* / DATABASE_URL setting, plus ``extra``."""
-    env = {k: v for k, v in os.environ.items() if not k.startswith("PDE_") and k != "DATABASE_URL"}
+    """The test process's environment without any PDE_* / DATABASE_URL setting, plus ``extra``; also without
+    the variables of an enclosing make (CI runs the suite under ``make test``, where a nested make would print
+    "Entering directory" lines)."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PDE_") and k != "DATABASE_URL"
+           and k not in ("MAKELEVEL", "MAKEFLAGS", "MFLAGS", "MAKEOVERRIDES")}
     env["PYTHONUNBUFFERED"] = "1"
     env.update({k: str(v) for k, v in extra.items()})
     return env

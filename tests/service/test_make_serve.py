@@ -39,7 +39,8 @@ def installed(tmp_path) -> Path:
     (bin_ / "pip").chmod(0o755)
     old = time.time() - 60
     os.utime(tmp_path / "pyproject.toml", (old, old))
-    subprocess.run(["make", "VENV=venv", "install-test"], cwd=tmp_path, check=True, capture_output=True)
+    subprocess.run(["make", "VENV=venv", "install-test"], cwd=tmp_path, check=True, capture_output=True,
+                   env=clean_env())
     calls = tmp_path / "venv" / "pip-calls"
     assert calls.read_text() == "pip install --quiet -e .[test,bench]\n"  # the real recipe ran, once
     calls.unlink()
@@ -49,7 +50,7 @@ def installed(tmp_path) -> Path:
 
 def make_n(folder: Path, target: str) -> str:
     return subprocess.run(["make", "-n", "VENV=venv", target], cwd=folder, check=True, capture_output=True,
-                          text=True).stdout
+                          text=True, env=clean_env()).stdout
 
 
 def test_stamps_install_once_per_change_of_pyproject(installed):

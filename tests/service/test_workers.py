@@ -43,6 +43,15 @@ def live_workers(client) -> list[dict]:
     return client.get("/healthz").json()["workers"]
 
 
+def registered_workers(sqlite_url: str) -> list[str]:
+    """Worker ids in the workers table, read from the database file itself: /healthz may answer from a check
+    a few seconds old on a loaded machine, and a worker that stopped must have removed its row."""
+    import sqlite3
+
+    with sqlite3.connect(sqlite_url.removeprefix("sqlite:///")) as con:
+        return [r[0] for r in con.execute("SELECT id FROM workers")]
+
+
 def wait_workers(client, n: int, timeout: float = 60) -> list[dict]:
     """The live workers once ``n`` of them are ready (past their planner warm-up)."""
     def ready():
@@ -192,7 +201,7 @@ def test_sigterm_hands_the_running_plan_back(sqlite_url, start_worker):
         assert time.monotonic() - t0 < 5
         plan = status_of(c, pid)
         assert plan["status"] == "queued" and plan["attempt_log"][0]["outcome"] == "handed_back"
-        assert "stopping; plan" in a.output() and live_workers(c) == []
+        assert "stopping; plan" in a.output() and registered_workers(sqlite_url) == []
         b = start_worker(sqlite_url)
         plan = wait_status(c, pid, ("succeeded", "failed"), 60)
         assert plan["status"] == "succeeded" and plan["attempts"] == 2
@@ -251,7 +260,7 @@ def test_supervised_worker_processes(sqlite_url, start_worker):
         for pid in ids:
             assert wait_status(c, pid, ("succeeded", "failed"), 60)["status"] == "succeeded"
         assert sup.stop() == 0
-        assert live_workers(c) == []
+        assert registered_workers(sqlite_url) == []  # each child unregistered on its way out
 
 
 def test_streamed_body_over_the_limit_is_413_on_a_real_server(sqlite_url, start_api):
