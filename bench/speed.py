@@ -244,20 +244,22 @@ def cli(args: list[str], env=None) -> float:
 
 def cli_table(lines: list[str], seeds: int) -> None:
     lines += ["## 5. Whole `pde-search plan` runs at the paper budget", "",
-              "`pde-search plan --scenario N [--looks L] [--cell-m C] --seed S --out plan.geojson --quiet`: "
-              "Np = 500, 100 iterations (50,500 evaluations), the whole command timed (wall) with start-up, "
+              "`pde-search plan --algorithm pde --scenario N [--looks L] [--cell-m C] --seed S --out plan.geojson "
+              "--quiet`: the paper's PDE (issue 8's targets are the evaluator's; the default `flyable_pde` also flies "
+              "every candidate through the flight model, bench/results/flyable.md), Np = 500, 100 iterations (50,500 evaluations), the whole command timed (wall) with start-up, "
               f"numba's on-disk cache warm. {numba.config.NUMBA_NUM_THREADS} planner threads; the 1,500-look rows "
               "are a 25-minute sortie at 1 s per look on scenario 6's map (its 5 m/s drift included). "
               "CPU = user + system time of the command. *1 thread*: the same command with `--threads 1` (one "
               "seed), the CPU work, which a loaded machine disturbs much less than the wall time of two threads.",
               "",
-              "| scenario | looks | cell (m) | wall (s), mean | min | max | CPU (s), mean | 1 thread (s) | J (mean) | "
+              "| scenario | looks | cell (m) | wall (s), mean | min | max | CPU (s), mean | 1 thread (s) | idealised J (mean) | "
               "paper, MATLAB (s) | target |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "plan.geojson")
         for name, looks, cell in CLI_RUNS:
             extra = ([] if looks is None else ["--looks", str(looks)]) + ([] if cell == 1.0 else ["--cell-m", f"{cell:g}"])
-            cmd = [sys.executable, "-m", "pde_search.cli", "plan", "--quiet", "--out", out, "--scenario", name, *extra]
+            cmd = [sys.executable, "-m", "pde_search.cli", "plan", "--quiet", "--algorithm", "pde", "--out", out,
+                   "--scenario", name, *extra]
             walls, cpus, js = [], [], []
             for seed in range(seeds):
                 r0 = os.times()
@@ -266,7 +268,7 @@ def cli_table(lines: list[str], seeds: int) -> None:
                 walls.append(time.perf_counter() - t0)
                 r1 = os.times()
                 cpus.append((r1.children_user - r0.children_user) + (r1.children_system - r0.children_system))
-                js.append(json.load(open(out))["plan"]["detection_probability"])
+                js.append(json.load(open(out))["plan"]["detection_probability_ideal"])
             t0 = time.perf_counter()
             subprocess.run([*cmd, "--seed", "0", "--threads", "1"], check=True, capture_output=True)
             one = time.perf_counter() - t0
