@@ -92,6 +92,21 @@ def problem(body: bytes, max_depth: int) -> dict | None:
     return None
 
 
+
+def replaying(body: bytes, receive):
+    """An ASGI ``receive`` that hands the app ``body`` (already read whole) once, then defers to ``receive``
+    (for the disconnect message)."""
+    replayed = False
+
+    async def replay():
+        nonlocal replayed
+        if not replayed:
+            replayed = True
+            return {"type": "http.request", "body": body, "more_body": False}
+        return await receive()
+
+    return replay
+
 class JsonBodyCheck:
     def __init__(self, app, max_depth: int = 32):
         self.app = app
@@ -119,13 +134,4 @@ class JsonBodyCheck:
                                     (b"content-length", str(len(payload)).encode())]})
             await send({"type": "http.response.body", "body": payload})
             return
-        replayed = False
-
-        async def replay():
-            nonlocal replayed
-            if not replayed:
-                replayed = True
-                return {"type": "http.request", "body": body, "more_body": False}
-            return await receive()
-
-        await self.app(scope, replay, send)
+        await self.app(scope, replaying(body, receive), send)

@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -36,21 +35,12 @@ from pde_search.flight import arducopter
 from pde_search.flight.flightlog import load_log, log_names
 from pde_search.flight.trajectory import FlightPlan, Leg, core_inputs, predict
 from pde_search.flight.vehicle import ArduCopter
+from machine import cpu_model  # noqa: E402  (bench/machine.py, beside this script)
 
 ROOT = Path(__file__).resolve().parent.parent
 TIME_TARGET_PCT = 5.0
 POS_RMS_TARGET_M = 1.5
 YAW_MEDIAN_TARGET_DEG = 10.0
-
-
-def cpu_model() -> str:
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def angle_diff_deg(a, b):

@@ -46,22 +46,14 @@ from pde_search.model.runs import look_runs
 from pde_search.optimizers.pde import PolarDE
 from pde_search.presets import get_preset
 
+from machine import cpu_model  # bench/machine.py, beside this script
+
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_MATLAB_S = {"1": 246, "2": 234, "3": 516, "4": 523, "5": 907, "6": 1668}
 #: issue 8's targets: whole `pde-search plan` at the paper budget, warm cache, this 2-core machine (s)
 TARGETS = {("1", None, 1.0): 1.0, ("6", None, 1.0): 3.0, ("6", 1500, 1.0): 5.0, ("6", 1500, 0.25): 10.0}
 CLI_RUNS = [("1", None, 1.0), ("2", None, 1.0), ("3", None, 1.0), ("4", None, 1.0), ("5", None, 1.0),
             ("6", None, 1.0), ("6", 1500, 1.0), ("6", 1500, 0.25)]
-
-
-def cpu_model() -> str:
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def problem_of(scenario: str, looks: int | None = None, cell: float = 1.0, static: bool = False):
