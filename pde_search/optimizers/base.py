@@ -132,6 +132,16 @@ class Optimizer:
     def clip(self, genes: np.ndarray) -> np.ndarray:
         return np.clip(genes, self.lower, self.upper)
 
+    def seeded_population(self, candidates: np.ndarray, seed_fraction: float) -> None:
+        """The initial population: the best ``seed_fraction`` of the population size taken from
+        ``candidates`` (genes, e.g. the IAMSAR patterns; at least one), the rest uniform."""
+        fitness = self.evaluate(candidates)
+        n_seed = max(1, min(len(candidates), int(round(seed_fraction * self.population_size))))
+        best = np.argsort(-fitness, kind="stable")[:n_seed]
+        uniform = self.random_genes(self.population_size - n_seed)
+        self.genes = np.vstack([candidates[best], uniform])
+        self.fitness = np.concatenate([fitness[best], self.evaluate(uniform)])
+
     # --------------------------------------------------------------- protocol
     def init_population(self) -> None:
         raise NotImplementedError

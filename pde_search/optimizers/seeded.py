@@ -42,10 +42,4 @@ class PatternSeededPDE(PolarDE):
         return self.clip(np.array(genes))
 
     def init_population(self) -> None:
-        candidates = self.pattern_genes()
-        fitness = self.evaluate(candidates)
-        n_seed = max(1, min(len(candidates), int(round(self.seed_fraction * self.population_size))))
-        best = np.argsort(-fitness, kind="stable")[:n_seed]
-        uniform = self.random_genes(self.population_size - n_seed)
-        self.genes = np.vstack([candidates[best], uniform])
-        self.fitness = np.concatenate([fitness[best], self.evaluate(uniform)])
+        self.seeded_population(self.pattern_genes(), self.seed_fraction)
