@@ -18,10 +18,13 @@ flight model times from the autopilot's yaw limits. The flight model
 (:func:`pde_search.flight.arducopter.fly` / :func:`pde_search.flight.px4.fly`) predicts the
 trajectory; the camera takes look k at ``t0 + k dt`` (k = 1..N) while the mission flies.
 
-The time budget N dt: a route that flies longer is cut where it is at N dt (the leg in
-progress ends there, later legs are dropped) and flown again, so that no look is taken
-after N dt and the mission ends with the stop after its last photo (a few seconds past
-N dt at most). The fitness is J of those looks, by the run sweep, after the fixed looks
+The time budget N dt: no look is taken after N dt (the camera takes at most N photos),
+and a route that flies longer is cut and flown again: the leg in progress at N dt ends
+where the vehicle is at N dt + its braking time (:func:`braking_time_s`), so that it is
+still flying the route, not braking for the cut, when it takes its last photos (a hover
+in progress at N dt ends at the next whole second); later legs are dropped. The mission
+thus ends with the stop after its last photo, at most about a braking time (ArduCopter's
+defaults: 6.5 s) plus the stop's own S-curve past N dt. The fitness is J of those looks, by the run sweep, after the fixed looks
 (earlier sorties, other vehicles) if any. :meth:`LegEncoding.decode` returns the
 :class:`pde_search.flight.trajectory.FlightPlan` of the best genes and its looks from
 :func:`pde_search.flight.flown.predict_flight`, the same prediction every plan reports.
@@ -64,7 +67,8 @@ def decode_route(genes, k_legs, dec, wx, wy, speed, hold, yaw_mode, yaw_arg, yaw
     """Legs of one gene vector into the flight model's arrays; returns the number of legs n.
 
     dec = (x0, y0, width, height, rho_max, v_min, v_max, hover_max, yaw_rate_max (rad/s),
-    use_rate (1: sweep at |yaw| / hover, 0: the autopilot's rate)). wx, wy: n+1 points
+    use_rate (1: sweep at |yaw| / hover, 0: the autopilot's rate), braking time (s, read by
+    :func:`flown_route`)). wx, wy: n+1 points
     (the start first); speed, hold, yaw_mode (0 face the next waypoint, 1 absolute heading
     the short way), yaw_arg (rad), yaw_rate (rad/s, 0 the autopilot's): n legs.
     """
@@ -136,9 +140,12 @@ def flown_route(genes, k_legs, dec, ap, params, budget_s, t, wx, wy, speed, hold
                 ox, oy, opsi, ospd, reached):
     """Decode, fly, and cut at the time budget: the route of ``genes`` as the mission flies it.
 
-    t: the photo times k dt, k = 1..N (N dt = budget_s), followed by budget_s itself (m = N + 1
-    entries). Returns (n legs, duration s); ox, oy, opsi hold the poses at t (the last entry:
-    at budget_s, before the cut).
+    t: the photo times k dt, k = 1..N (N dt = budget_s), followed by the cut time budget_s +
+    dec[10] (the braking time, :func:`braking_time_s`; m = N + 1 entries). A route that flies
+    longer than the cut time ends its leg in progress where the vehicle is at the cut time, so
+    that it is still flying its route, not braking, when the last photo is taken; a hover in
+    progress at budget_s ends at the next whole second. Returns (n legs, duration s); ox, oy,
+    opsi hold the poses at t (the last entry: at the cut time, before the cut).
     """
     n = decode_route(genes, k_legs, dec, wx, wy, speed, hold, yaw_mode, yaw_arg, yaw_rate)
     if n == 0:
@@ -148,18 +155,22 @@ def flown_route(genes, k_legs, dec, ap, params, budget_s, t, wx, wy, speed, hold
             opsi[k] = 0.0
         return 0, 0.0
     m = t.shape[0]
+    cut_s = t[m - 1]
     psi0 = _start_psi(wx, wy, n)
     dur = _fly(ap, wx[:n + 1], wy[:n + 1], speed[:n], hold[:n], yaw_mode[:n], yaw_arg[:n], yaw_rate[:n], psi0,
                params, t, ox, oy, opsi, ospd, reached[:n])
-    if dur <= budget_s + 1e-9:
+    if dur <= cut_s + 1e-9:
         return n, dur
-    # the leg in progress at the budget ends where the vehicle is then; later legs are dropped
+    # the leg in progress at the budget ends (a hover) at the next whole second after the budget,
+    # (a flight) where the vehicle is at the cut time; later legs are dropped
     j = 0
     while j < n - 1 and reached[j] < budget_s:
         j += 1
     start_j = reached[j - 1] if j > 0 else 0.0
     if wx[j + 1] == wx[j] and wy[j + 1] == wy[j]:  # a hover: shorten it
-        hold[j] = max(math.floor(budget_s - start_j), 0.0)
+        hold[j] = min(hold[j], max(math.ceil(budget_s - start_j - 1e-9), 0.0))  # never longer than asked
+    elif reached[j] < cut_s:  # the leg ends before the cut time: it stays whole, later legs are dropped
+        pass
     else:
         wx[j + 1] = ox[m - 1]
         wy[j + 1] = oy[m - 1]
@@ -192,7 +203,7 @@ def _population_flown_j(n_threads, genes, k_legs, dec, ap, params, n_looks, dt, 
     for k in range(n_looks):
         t[k] = (k + 1.0) * dt
     budget = n_looks * dt
-    t[n_looks] = budget
+    t[n_looks] = budget + dec[10]
     cap = 2 * k_legs
     workspaces = [new_workspace(n_looks, nx, ny, run_cap) for _ in range(n_threads)]
     route = np.empty((n_threads, 2, cap + 1))
@@ -240,6 +251,17 @@ def default_legs(problem: Problem, vehicle: Vehicle) -> int:
     return int(min(max(round(distance / (3.0 * swath)), 6), 40))
 
 
+def braking_time_s(vehicle: Vehicle, speed_mps: float) -> float:
+    """Seconds the vehicle needs to stop from ``speed_mps`` with its jerk-limited braking
+    (speed / acceleration + acceleration / jerk): a route cut this long after the time budget
+    is still flying, not braking, at its last photo."""
+    if isinstance(vehicle, ArduCopter):
+        accel, jerk = vehicle.WPNAV_ACCEL / 100.0, vehicle.scurve_jerk_snap()[0]
+    else:
+        accel, jerk = float(vehicle.MPC_ACC_HOR), float(vehicle.MPC_JERK_AUTO)
+    return float(speed_mps) / accel + accel / jerk
+
+
 def vehicle_max_speed(vehicle: Vehicle) -> float:
     """The fastest the vehicle flies a mission (m/s), as the flight model caps it."""
     if isinstance(vehicle, ArduCopter):
@@ -277,7 +299,8 @@ class LegEncoding(Encoding):
             rate_max = math.radians(self.vehicle.MPC_YAWRAUTO_MAX)
         self.dec = np.array([problem.start_xy[0], problem.start_xy[1], problem.width_m, problem.height_m,
                              self.rho_leg_max, v_min, v_max, self.hover_max_s, rate_max,
-                             1.0 if self.autopilot == ARDUPILOT else 0.0], dtype=np.float64)
+                             1.0 if self.autopilot == ARDUPILOT else 0.0, braking_time_s(self.vehicle, v_max)],
+                            dtype=np.float64)
         self.params = self.vehicle.to_array()
         k = self.k_legs
         self.lower = np.tile([0.0, -math.pi, v_min, -self.hover_max_s, -math.pi], k)
@@ -314,7 +337,7 @@ class LegEncoding(Encoding):
         k = self.k_legs
         n_looks = self.problem.looks
         dt = float(self.problem.dt_s)
-        t = np.append(np.arange(1, n_looks + 1, dtype=np.float64) * dt, n_looks * dt)
+        t = np.append(np.arange(1, n_looks + 1, dtype=np.float64) * dt, n_looks * dt + self.dec[10])
         cap = 2 * k
         wx, wy = np.empty(cap + 1), np.empty(cap + 1)
         speed, hold, yaw_arg, yaw_rate, reached = (np.empty(cap) for _ in range(5))
