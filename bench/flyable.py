@@ -155,11 +155,14 @@ def write_report(rows, out: Path, args, cli_times: str | None) -> None:
     lines += [
         f"Generated {dt.datetime.now(dt.timezone.utc):%Y-%m-%d %H:%M} UTC on a 2-core machine shared with other "
         "sessions (wall times are noisy).", "",
-        f"**Reduced budget** (the paper's, Np 500 x 100 iterations over 10 seeds, is far too expensive here): "
-        f"population {args.population}, {args.iterations} iterations, seeds {args.seeds_list} for `flyable_pde`, "
+        ("**Budget**: the paper's per run (population 500, 100 iterations), but " if (args.population, args.iterations)
+         == (500, 100) else f"**Reduced budget**: population {args.population}, {args.iterations} iterations, ")
+        + f"seeds {args.seeds_list} (the issue asks for 10; 3 fit this shared 2-core machine) for `flyable_pde`, "
         "`pde` and `pde_seeded`; the patterns are deterministic (one run). Vehicle: ArduCopter with the logs' "
         "parameters (`pde_search.flight.vehicle.ArduCopter()`). Plans are optimised on 1 m cells; their looks "
         "are re-scored on 0.5 m cells (columns *@0.5 m*).", "",
+        f"Sum of the plans' wall times: {sum(r['elapsed_s'] for r in rows) / 60:.1f} min ({len(rows)} plans; the "
+        "whole command adds the 0.5 m re-scoring and the plots).", "",
         "Command:", "", "```sh", f"nice -n 19 .venv/bin/python bench/flyable.py --population {args.population} "
         f"--iterations {args.iterations} --seeds {len(args.seeds_list)}", "```", "",
         "- *flown J*: J of the looks the flight model predicts the camera takes (one every dt from the first "
@@ -252,7 +255,7 @@ def write_plots(out: Path, population: int, iterations: int, scenarios) -> None:
         looks = plan.flight.looks
         belief = Belief(problem)
         vx, vy = belief.velocity_xy
-        fig, axes = plt.subplots(1, 2, figsize=(12, 5.6))
+        fig, axes = plt.subplots(1, 2, figsize=(12.5, 5.6), layout="constrained")
         t_mid = float(np.median(looks.t_s)) if len(looks) else problem.t_start_s
         for ax, frame in zip(axes, ("world", "drift")):
             grid = belief.grid()
@@ -267,7 +270,7 @@ def write_plots(out: Path, population: int, iterations: int, scenarios) -> None:
                     pg = pg - np.array([vx, vy]) * looks.t_s[i]
                 polys.append(pg)
             pc = PolyCollection(polys, array=np.asarray(looks.t_s), cmap="viridis", alpha=0.45, edgecolors="k",
-                                linewidths=0.3)
+                                linewidths=0.3, clim=(problem.t_start_s, problem.t_start_s + problem.looks * problem.dt_s))
             ax.add_collection(pc)
             if frame == "world":
                 tr = plan.flight.trajectory.track(10.0)
@@ -276,9 +279,9 @@ def write_plots(out: Path, population: int, iterations: int, scenarios) -> None:
                 ax.plot(wp[:, 0], wp[:, 1], "ro", ms=3, label="waypoints")
                 ax.plot(looks.x_m, looks.y_m, "b.", ms=3, label="photos")
                 ax.legend(loc="upper right", fontsize=7)
-                ax.set_title(f"flown trajectory, belief at t = {t_mid:.0f} s")
+                ax.set_title(f"predicted flight and footprints (belief at t = {t_mid:.0f} s)", fontsize=9)
             else:
-                ax.set_title("footprints moved back by the drift, over the belief at last seen")
+                ax.set_title("footprints moved back by the drift (belief at last seen)", fontsize=9)
             ax.set_xlim(min(0, ext[0]), max(problem.width_m, ext[1]))
             ax.set_ylim(min(0, ext[2]), max(problem.height_m, ext[3]))
             ax.set_aspect("equal")
@@ -296,16 +299,24 @@ def cli_times() -> str:
     """Whole `pde-search plan` at the paper budget (Np 500, 100 iterations), scenarios 1 and 6, once each."""
     lines = ["## Whole CLI command at the paper budget (Np 500, 100 iterations, default algorithm)", "",
              "| command | wall time | target |", "|---|---|---|"]
-    exe = Path(sys.executable).parent / "pde-search"
+    # `python -m pde_search.cli` from the checkout is `pde-search` of this checkout (the console script of
+    # an installed environment may import another one); a small warm-up run fills numba's cache first
+    base = [sys.executable, "-m", "pde_search.cli", "plan", "--seed", "1"]
+    for sc in ("1", "6"):
+        subprocess.run(base + ["--scenario", sc, "--population", "8", "--iterations", "1", "--out",
+                               f"/tmp/flyable_cli_warm_s{sc}.geojson"], check=True, capture_output=True, cwd=ROOT.parent)
     for sc, target in (("1", 3.0), ("6", 60.0)):
-        cmd = [str(exe), "plan", "--scenario", sc, "--seed", "1", "--population", "500", "--iterations", "100",
-               "--out", f"/tmp/flyable_cli_s{sc}.geojson"]
-        t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT.parent)
-        el = time.perf_counter() - t0
+        cmd = base + ["--scenario", sc, "--population", "500", "--iterations", "100", "--out",
+                      f"/tmp/flyable_cli_s{sc}.geojson"]
         load = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        done = subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT.parent, text=True)
+        el = time.perf_counter() - t0
+        summary = next((ln for ln in (done.stdout + "\n" + done.stderr).splitlines()[::-1] if "in flight" in ln), "")
         lines.append(f"| `pde-search plan --scenario {sc} --seed 1 --population 500 --iterations 100` | {el:.2f} s "
-                     f"(load {load:.1f}) | < {target:g} s: {'met' if el < target else '**missed**'} |")
+                     f"(load {load:.1f} before) | < {target:g} s: {'met' if el < target else '**missed**'} |")
+        lines.append(f"| its summary: `{summary.split('s]')[-1].strip()}` | | |")
+    lines += ["", "Warm numba cache (a small run first); one run each, on the shared 2-core machine."]
     return "\n".join(lines)
 
 
