@@ -7,8 +7,8 @@ predicts (ArduCopter, the logs' parameters): the *flown J*. The paper's idealise
 beside it for the methods that optimise it. Every plan's looks (flown and idealised) are
 re-scored on 0.5 m cells, so that a gain that is a lattice artefact shows.
 
-Methods: ``flyable_pde`` (the default), ``pde``, ``pde_seeded`` (seeds 1..S, a reduced
-budget: see --population / --iterations), the patterns ``parallel_track`` and
+Methods: ``flyable_pde`` (the default), ``pde``, ``pde_seeded`` (seeds 1..S;
+the paper's budget per run by default, 3 seeds), the patterns ``parallel_track`` and
 ``expanding_square`` (deterministic: the paper's pattern path flown through its turning
 points) and ``pattern_legs``: the best candidate of both pattern grids laid out for the
 speed the vehicle flies, flown as legs within the time budget (the candidates
@@ -17,8 +17,9 @@ speed the vehicle flies, flown as legs within the time budget (the candidates
 Every finished run is appended to a CSV at once (resumable: a restart skips what it holds);
 ``--report`` only rewrites the markdown and the plots.
 
-    nohup nice -n 19 .venv/bin/python bench/flyable.py > /tmp/flyable.log 2>&1 &
+    nohup nice -n 19 .venv/bin/python bench/flyable.py > /tmp/flyable.log 2>&1 &   # ~14 min on 2 shared cores
     .venv/bin/python bench/flyable.py --report
+    .venv/bin/python bench/flyable.py --out-dir bench/results/flyable_small --population 150 --iterations 50
     .venv/bin/python bench/flyable.py --cli-times    # whole `pde-search plan`, paper budget, scenarios 1 and 6
 
 Outputs (in --out-dir, default bench/results): flyable_runs.csv, flyable.md,
@@ -323,8 +324,8 @@ def cli_times() -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out-dir", type=Path, default=ROOT / "results")
-    ap.add_argument("--population", type=int, default=80)
-    ap.add_argument("--iterations", type=int, default=30)
+    ap.add_argument("--population", type=int, default=500, help="default 500 (the paper's)")
+    ap.add_argument("--iterations", type=int, default=100, help="default 100 (the paper's)")
     ap.add_argument("--seeds", type=int, default=3, help="seeds 1..n")
     ap.add_argument("--scenarios", nargs="+", default=SCENARIOS, choices=SCENARIOS)
     ap.add_argument("--report", action="store_true", help="only rewrite the markdown and the plots")
