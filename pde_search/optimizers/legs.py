@@ -19,12 +19,13 @@ flight model times from the autopilot's yaw limits. The flight model
 trajectory; the camera takes look k at ``t0 + k dt`` (k = 1..N) while the mission flies.
 
 The time budget N dt: no look is taken after N dt (the camera takes at most N photos),
-and a route that flies longer is cut and flown again: the leg in progress at N dt ends
-where the vehicle is at N dt + its braking time (:func:`braking_time_s`), so that it is
-still flying the route, not braking for the cut, when it takes its last photos (a hover
-in progress at N dt ends at the next whole second); later legs are dropped. The mission
-thus ends with the stop after its last photo, at most about a braking time (ArduCopter's
-defaults: 6.5 s) plus the stop's own S-curve past N dt. The fitness is J of those looks, by the run sweep, after the fixed looks
+and a route that flies longer than N dt + its braking time (:func:`braking_time_s`) is cut
+and flown again: the leg in progress at N dt ends where the vehicle is at that cut time (or
+stays whole if it ends before it), a hover in progress at N dt ends at the next whole
+second, and later legs are dropped. So the vehicle is still flying the route, not braking
+for the cut, at its last photos, and the mission ends with the stop after them: with
+ArduCopter's defaults (6.5 s of braking from 10 m/s) up to about 10 s past N dt.
+The fitness is J of those looks, by the run sweep, after the fixed looks
 (earlier sorties, other vehicles) if any. :meth:`LegEncoding.decode` returns the
 :class:`pde_search.flight.trajectory.FlightPlan` of the best genes and its looks from
 :func:`pde_search.flight.flown.predict_flight`, the same prediction every plan reports.
