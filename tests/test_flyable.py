@@ -237,7 +237,7 @@ def scenario1_runs():
 def test_default_beats_random_legs_and_the_patterns_on_scenario_1(scenario1_runs, sigma):
     """Measured (this budget): the default's flown J over random legs (best of as many evaluations)
     +6..+9 % at sigma0 10 %, +0.4..+2 % at 50 %; over the best pattern as the paper flies it
-    +1.2 % at 10 %, +2.6 % at 50 %; over the patterns laid out as legs +0.1..+0.4 %. The belief
+    +1.2 % at 10 %, +2.6 % at 50 %; over the patterns laid out as legs +0.0..+0.4 %. The belief
     is broad and the sortie short (30 s from 270 m away): a straight run at full speed to the
     drifted datum is close to the best any method finds here."""
     patterns, rows = scenario1_runs[sigma]
