@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import re
 import uuid
 from typing import Any
 
@@ -21,7 +22,11 @@ from sqlalchemy.exc import SQLAlchemyError
 from . import dbfaults
 from .db import DatabaseBusy
 from .dbguard import DatabaseFault
+from . import search_schemas
 from .schemas import CUSTOM_TAG, PRESET_TAG
+
+#: the union tags FastAPI puts into error locations (plan and search requests), stripped from them
+REQUEST_TAGS = (PRESET_TAG, CUSTOM_TAG, search_schemas.PRESET_TAG, search_schemas.CUSTOM_TAG)
 
 log = logging.getLogger(__name__)
 
@@ -73,7 +78,7 @@ def _json_safe(v: Any, depth: int = 0) -> Any:
 
 def _strip_tag(loc) -> list:
     loc = list(loc)
-    if len(loc) >= 2 and loc[0] == "body" and loc[1] in (PRESET_TAG, CUSTOM_TAG):
+    if len(loc) >= 2 and loc[0] == "body" and loc[1] in REQUEST_TAGS:
         del loc[1]
     return loc
 
@@ -141,20 +146,33 @@ async def database_error_handler(request: Request, exc: SQLAlchemyError) -> JSON
     return _unavailable(f"database unavailable: {dbfaults.describe(exc)}", fault, 5)
 
 
+#: the flight log upload route, whose bodies may be larger (``larger`` of :class:`BodySizeLimit`)
+LOG_UPLOAD_PATH = re.compile(r"/searches/[^/]+/sorties/[^/]+/log")
+
+
 class BodySizeLimit:
-    """Pure ASGI middleware: 413 for bodies over ``max_bytes``.
+    """Pure ASGI middleware: 413 for bodies over ``max_bytes`` (``larger``: path pattern -> a larger limit).
 
     Checks the Content-Length header first, then counts the streamed bytes (chunked
     uploads, lying headers) while buffering the body, which it replays to the app.
     """
 
-    def __init__(self, app, max_bytes: int):
+    def __init__(self, app, max_bytes: int, larger: dict | None = None):
         self.app = app
         self.max_bytes = int(max_bytes)
+        self.larger = dict(larger or {})
 
-    async def _reject(self, send, size_hint: str) -> None:
+    def _limit(self, scope) -> tuple[int, str]:
+        path = scope.get("path", "")
+        for pattern, limit in self.larger.items():
+            if pattern.fullmatch(path):
+                return int(limit), "PDE_MAX_LOG_BYTES"
+        return self.max_bytes, "PDE_MAX_BODY_BYTES"
+
+    async def _reject(self, send, size_hint: str, limit: tuple[int, str] | None = None) -> None:
+        limit = limit or (self.max_bytes, "PDE_MAX_BODY_BYTES")
         body = json.dumps({"detail": f"request body too large: {size_hint} exceeds the limit of "
-                                     f"{self.max_bytes} bytes (PDE_MAX_BODY_BYTES)"}).encode()
+                                     f"{limit[0]} bytes ({limit[1]})"}).encode()
         await send({"type": "http.response.start", "status": 413,
                     "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
                                 (b"connection", b"close")]})
@@ -166,13 +184,14 @@ class BodySizeLimit:
             return
         headers = dict(scope.get("headers") or [])
         length = headers.get(b"content-length")
+        limit = self._limit(scope)
         if length is not None:
             try:
                 n = int(length)
             except ValueError:
                 n = -1
-            if n > self.max_bytes:
-                await self._reject(send, f"Content-Length {n}")
+            if n > limit[0]:
+                await self._reject(send, f"Content-Length {n}", limit)
                 return
         elif b"transfer-encoding" not in headers:
             await self.app(scope, receive, send)  # no body
@@ -184,8 +203,8 @@ class BodySizeLimit:
                 return
             chunk = message.get("body", b"")
             total += len(chunk)
-            if total > self.max_bytes:
-                await self._reject(send, f"more than {self.max_bytes} bytes received")
+            if total > limit[0]:
+                await self._reject(send, f"more than {limit[0]} bytes received", limit)
                 return
             chunks.append(chunk)
             if not message.get("more_body", False):

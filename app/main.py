@@ -22,7 +22,7 @@ from .dbguard import DatabaseFault, SqliteFileGuard
 from .health import PROBE_BUSY_TIMEOUT_S, HealthMonitor
 from .openapi import advertise_security
 from .options import AllowedMethods
-from .routes import plans, system, ui
+from .routes import plans, searches, system, ui
 from .settings import ConfigurationError, Settings, get_settings
 
 DESCRIPTION = """Search-and-rescue UAV path planning (Polar-coordinate Differential Evolution).
@@ -103,7 +103,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_exception_handler(SQLAlchemyError, errors.database_error_handler)
     app.add_exception_handler(Exception, errors.unhandled_handler)
     app.add_middleware(JsonBodyCheck)
-    app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes,
+                       larger={errors.LOG_UPLOAD_PATH: settings.max_log_bytes})
     app.add_middleware(ui.ContentSecurityPolicy, policy=ui.content_security_policy(settings.tile_url))
     app.add_middleware(AllowedMethods, router_app=app)
     advertise_security(app, settings)
@@ -112,6 +113,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(ui.router)
     ui.mount_static(app)
     app.include_router(plans.router)
+    app.include_router(searches.router)
     mission = _mission_router()
     if mission is not None:
         app.include_router(mission)

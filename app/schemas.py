@@ -201,6 +201,9 @@ class ResultSummary(BaseModel):
     algorithm: str
     seed: int
     looks: int = Field(description="looks planned (N)")
+    search: dict | None = Field(None, description="a sortie of a search (POST /searches/{id}/sorties): its "
+                                "conditional and cumulative detection probability, P(undetected) (plan.search "
+                                "of the GeoJSON without the heat map)")
 
 
 class UploadView(BaseModel):

@@ -51,6 +51,8 @@ class Settings(BaseSettings):
         "auto", description="reads (plans, GeoJSON, mission files, plan lists) need the token too: on, off, or "
         "auto = on whenever the server binds to anything but loopback (PDE_HOST); /healthz stays open")
     max_body_bytes: int = Field(64 * 1024, ge=1, description="largest accepted request body (bytes) -> 413")
+    max_log_bytes: int = Field(64 * 1024 * 1024, ge=1, description="largest flight log accepted by POST "
+                               "/searches/{id}/sorties/{n}/log (bytes) -> 413")
     compute_budget: float = Field(
         2.0e10, gt=0,
         description="largest looks x population x (iterations + 1) x runs per look accepted (-> 422); a run is "

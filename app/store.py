@@ -48,7 +48,8 @@ def _check_id(plan_id: str) -> None:
         raise PlanNotFound(plan_id if len(plan_id) <= 64 else plan_id[:64] + "...")
 
 
-def create_plan(db: Session, spec: JobSpec, *, max_attempts: int) -> PlanRow:
+def create_plan(db: Session, spec: JobSpec, *, max_attempts: int, commit: bool = True) -> PlanRow:
+    """Queue a plan; ``commit=False`` leaves the transaction open (a sortie is written with its plan)."""
     now = utcnow()
     row = PlanRow(
         id=new_plan_id(), name=spec.name, status=QUEUED, created_at=now, updated_at=now,
@@ -57,7 +58,10 @@ def create_plan(db: Session, spec: JobSpec, *, max_attempts: int) -> PlanRow:
         attempts=0, failures=0, max_attempts=max_attempts, cancel_requested=False,
     )
     db.add(row)
-    db.commit()
+    if commit:
+        db.commit()
+    else:
+        db.flush()
     return row
 
 

@@ -163,7 +163,9 @@ class Worker:
         from pde_search.geojson import plan_geojson, plan_summary
         from pde_search.optimizers import Cancelled
         from pde_search.planner import make_plan
+        from pde_search.model.looks import Looks
         from pde_search.model.problem import Problem
+        from pde_search.sortie_geojson import add_search, search_summary
 
         s = self.settings
         run = _Run(job)
@@ -212,10 +214,14 @@ class Worker:
                 problem = Problem.from_dict(job.problem)
                 frame = LocalFrame.from_dict(job.frame)
                 vehicle = vehicle_from_spec(**((job.spec or {}).get("vehicle") or {}))
+                search = (job.spec or {}).get("search")  # a sortie of a search: its earlier sorties' flown looks
+                fixed = Looks.from_dict(job.spec["fixed"]) if search else None
                 plan = make_plan(problem, frame, algorithm=job.algorithm, population=job.population,
-                                 iterations=job.iterations, seed=job.seed, vehicle=vehicle, callback=callback,
-                                 cancel=cancel, threads=self.threads)
+                                 iterations=job.iterations, seed=job.seed, vehicle=vehicle, fixed=fixed,
+                                 callback=callback, cancel=cancel, threads=self.threads)
                 doc = plan_geojson(plan)
+                if search:
+                    add_search(doc, plan, sortie=search["sortie"], earlier=search["earlier"])
                 text = json.dumps(doc, allow_nan=False, separators=(",", ":"))
             except Cancelled:
                 return self._stopped(run)
@@ -226,6 +232,8 @@ class Worker:
                 log.exception("worker %s: plan %s attempt %d failed", self.id, job.id, job.attempt)
                 return queue.fail(self.Session, job, self.id, f"{type(exc).__name__}: {exc}", retry=True)
             summary = plan_summary(doc)
+            if search_summary(doc) is not None:
+                summary["search"] = search_summary(doc)
             if queue.succeed(self.Session, job, self.id, text, summary):
                 log.info("worker %s: plan %s succeeded, J=%.6f in flight in %.2f s", self.id, job.id,
                          summary["detection_probability"],

@@ -1,0 +1,211 @@
+"""From /searches requests to the core: the incident, the next sortie's job, what a sortie flew.
+
+- An incident is checked by building the plan request it is part of (:mod:`app.planning`):
+  the same checks and messages as POST /plans, naming the same fields.
+- Sortie n is a plan request of the incident's fields and the sortie's (UAV, vehicle, looks,
+  take-off time, optimiser), planned with the flown looks of sorties 1..n-1 as its fixed
+  prefix (``spec.fixed`` of its plan; the worker passes them to ``make_plan(fixed=...)``).
+- What a sortie flew: its plan's predicted looks ("flown as planned"), or the looks of a
+  flight log (:func:`pde_search.flight.logs.read_log` + ``flown_looks``) against the sortie's
+  planned look times. A log that is corrupt, truncated, has no position or does not overlap
+  the sortie is a 422 naming ``log``.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pde_search.errors import InvalidParameter
+from pde_search.geo import LocalFrame, math_rad
+from pde_search.model.looks import Looks
+from pde_search.model.posterior import sortie_outlook
+from pde_search.model.problem import Problem
+
+from . import planning
+from .errors import RequestInvalid, error
+from .planning import JobSpec
+from .schemas import CustomPlanRequest, PresetPlanRequest
+from .search_schemas import CustomSearchRequest, PresetSearchRequest, SortieRequest
+from .settings import Settings
+
+#: vertices kept of a flown track (for display: the looks carry the full detail)
+MAX_TRACK_VERTICES = 2000
+#: incident fields a sortie's plan request takes from the search (custom / preset)
+CUSTOM_INCIDENT = ("last_known", "search_area", "target", "camera", "grid")
+PRESET_INCIDENT = ("scenario", "sigma_fraction", "grid")
+
+
+@dataclass(frozen=True)
+class SearchSpec:
+    name: str | None
+    request: dict
+    problem: Problem
+    frame: LocalFrame
+    last_seen_utc: float
+
+
+@dataclass(frozen=True)
+class SortieJobSpec(JobSpec):
+    """A plan of the queue that is sortie ``search["sortie"]`` of a search: its fixed prefix travels in
+    the plan's spec."""
+
+    fixed: Looks = field(default_factory=Looks.empty)
+    search: dict = field(default_factory=dict)
+
+    def context(self) -> dict:
+        return {**super().context(), "fixed": self.fixed.to_dict(), "search": self.search}
+
+
+def _utc(value: str, field_: str) -> float:
+    return planning._parse_time(value, field_).timestamp()
+
+
+def build_search(req: CustomSearchRequest | PresetSearchRequest, settings: Settings) -> SearchSpec:
+    """Check the incident (422 naming the field) and build its problem and frame."""
+    last_seen = _utc(req.last_seen, "last_seen")
+    body = req.model_dump(mode="json")
+    probe = {**body, "takeoff": req.last_seen, "optimizer": {"population": 4, "iterations": 0, "seed": 0}}
+    if isinstance(req, PresetSearchRequest):
+        spec = planning.build_preset(PresetPlanRequest.model_validate(probe), settings)
+        body["sigma_fraction"] = spec.request["sigma_fraction"]
+    else:
+        probe["uav"] = {"start": body["last_known"]}
+        spec = planning.build_custom(CustomPlanRequest.model_validate(probe), settings)
+        body["target"]["sigma_m"] = spec.request["target"]["sigma_m"]
+    return SearchSpec(req.name, body, spec.problem, spec.frame, last_seen)
+
+
+def _sortie_error(exc: RequestInvalid) -> RequestInvalid:
+    """The plan checks' errors in the sortie's terms: a take-off before last seen is the take-off's fault."""
+    for e in exc.errors:
+        if e["loc"] == ["body", "last_seen"]:
+            e["loc"] = ["body", "takeoff"]
+    return exc
+
+
+def build_sortie(search: dict, req: SortieRequest, *, number: int, fixed: Looks, earlier: list[dict],
+                 settings: Settings) -> SortieJobSpec:
+    """The job of sortie ``number`` of ``search`` (its stored request, ``kind`` and ``id``)."""
+    incident = search["request"]
+    body = {"name": req.name, "last_seen": incident["last_seen"], "takeoff": req.takeoff,
+            "vehicle": req.vehicle.model_dump(), "optimizer": req.optimizer.model_dump()}
+    try:
+        if "scenario" in incident:
+            body.update({k: incident[k] for k in PRESET_INCIDENT}, looks=req.looks)
+            spec = planning.build_preset(PresetPlanRequest.model_validate(body), settings)
+            if req.uav is not None or req.dt_s is not None:
+                spec = _preset_with_uav(spec, req, settings)
+        else:
+            if req.uav is None:
+                raise RequestInvalid([error(("body", "uav"), "required for a search described by coordinates: "
+                                                             "the sortie's start, altitude and speeds", "missing")])
+            body.update({k: incident[k] for k in CUSTOM_INCIDENT}, uav=req.uav.model_dump(),
+                        looks=req.looks if req.looks is not None else 30,
+                        dt_s=req.dt_s if req.dt_s is not None else 1.0)
+            spec = planning.build_custom(CustomPlanRequest.model_validate(body), settings)
+    except RequestInvalid as exc:
+        raise _sortie_error(exc) from None
+    context = {"search_id": search["id"], "sortie": number, "earlier": earlier}
+    return SortieJobSpec(spec.name, spec.request, spec.problem, spec.frame, spec.algorithm, spec.population,
+                         spec.iterations, spec.seed, spec.vehicle, fixed=fixed, search=context)
+
+
+def _preset_with_uav(spec: JobSpec, req: SortieRequest, settings: Settings) -> JobSpec:
+    """A preset sortie flown from another start, altitude, speed or camera interval."""
+    problem, frame = spec.problem, spec.frame
+    changes: dict = {}
+    dt = req.dt_s if req.dt_s is not None else problem.dt_s
+    speed = problem.rho_max_m / problem.dt_s
+    if req.uav is not None:
+        u = req.uav
+        x, y = (float(v) for v in frame.to_xy(u.start.lon, u.start.lat))
+        changes.update(start_xy=(x, y), altitude_m=u.altitude_m, max_turn_deg=u.max_turn_deg,
+                       rho_min_m=u.min_speed_mps * dt)
+        speed = u.max_speed_mps
+        climb_before = planning.takeoff_to_first_leg_s(spec.vehicle, problem.altitude_m)
+        climb_after = planning.takeoff_to_first_leg_s(spec.vehicle, u.altitude_m)
+        changes["t_start_s"] = min(problem.t_start_s - climb_before + climb_after, planning.MAX_START_S)
+    changes.update(dt_s=dt, rho_max_m=speed * dt)
+    try:
+        problem = problem.with_(**changes)
+    except InvalidParameter as exc:
+        raise planning.core_error(exc, planning.CUSTOM_FIELDS) from None
+    planning.check_sensor(problem)
+    population, iterations = planning.effective_budget(spec.algorithm, spec.population, spec.iterations)
+    planning.check_budget(problem, population, iterations, settings)
+    request = {**spec.request, "uav": None if req.uav is None else req.uav.model_dump(mode="json"), "dt_s": dt}
+    return JobSpec(spec.name, request, problem, frame, spec.algorithm, spec.population, spec.iterations, spec.seed,
+                   spec.vehicle)
+
+
+# ----------------------------------------------------------------------- what was flown
+@dataclass(frozen=True)
+class Flown:
+    """What a sortie flew: its looks, the track (``[[lon, lat], ...]``), the source and its SHA-256, the report."""
+
+    source: str
+    filename: str | None
+    sha256: str
+    looks: Looks
+    track: list
+    report: dict
+
+
+def _decimated(lon, lat) -> list:
+    step = max(1, math.ceil(len(lon) / MAX_TRACK_VERTICES))
+    idx = list(range(0, len(lon), step))
+    if idx and idx[-1] != len(lon) - 1:
+        idx.append(len(lon) - 1)
+    return [[float(lon[i]), float(lat[i])] for i in idx]
+
+
+def flown_as_planned(plan_geojson_text: str) -> Flown:
+    """The plan's predicted looks (its ``look`` features) and predicted track (``flown_track``)."""
+    doc = json.loads(plan_geojson_text)
+    problem = Problem.from_dict(doc["plan"]["problem"])
+    feats = [f["properties"] for f in doc["features"] if f["properties"]["kind"] == "look"]
+    feats.sort(key=lambda p: p["index"])
+    looks = Looks.concat([Looks.from_poses([p["x_m"]], [p["y_m"]], [math_rad(p["heading_deg"])],
+                                           [problem.t_start_s + p["t_s"]], camera=problem.camera,
+                                           altitude_m=p["altitude_m"], vehicle=p.get("vehicle", 0)) for p in feats])
+    track = next((f["geometry"]["coordinates"] for f in doc["features"] if f["properties"]["kind"] == "flown_track"),
+                 [])
+    lon = [c[0] for c in track]
+    lat = [c[1] for c in track]
+    report = {"source": "the plan's predicted flown looks", "looks": len(looks),
+              "duration_s": doc["plan"]["mission"]["duration_s"]}
+    return Flown("as_planned", None, hashlib.sha256(plan_geojson_text.encode()).hexdigest(), looks,
+                 _decimated(lon, lat), report)
+
+
+def planned_look_times_utc(problem: Problem, last_seen_utc: float) -> np.ndarray:
+    """The sortie's planned look times (UTC s): t0 + k dt after last seen, k = 1..N."""
+    return last_seen_utc + problem.t_start_s + problem.dt_s * np.arange(1, problem.looks + 1)
+
+
+def flown_from_log(data: bytes, filename: str | None, problem: Problem, frame: LocalFrame,
+                   last_seen_utc: float) -> Flown:
+    """The looks of a flight log against the sortie's plan (422 naming ``log`` when it gives none)."""
+    from pde_search.flight.logs import flown_looks, read_log
+
+    try:
+        track = read_log(data, filename)
+        looks, report = flown_looks(track, frame=frame, camera=problem.camera, last_seen_utc=last_seen_utc,
+                                    planned_look_times_utc=planned_look_times_utc(problem, last_seen_utc),
+                                    altitude_m=problem.altitude_m)
+    except InvalidParameter as exc:
+        raise RequestInvalid([error(("body", exc.field), exc.reason, "invalid_log")]) from None
+    return Flown(track.format, filename, track.sha256, looks, _decimated(track.lon_deg, track.lat_deg),
+                 report.to_dict())
+
+
+def standing(problem: Problem, flown: Looks) -> dict:
+    """The search after ``flown``: P(success), P(undetected), and the part of it still in the area at the
+    last look."""
+    out = sortie_outlook(problem, flown, Looks.empty())
+    return {"cumulative_detection_probability": out.j_after, "p_undetected": out.p_undetected,
+            "p_undetected_in_area": out.p_undetected_in_area, "at_s": out.at_s, "flown_looks": len(flown)}
