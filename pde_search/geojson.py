@@ -28,7 +28,9 @@ optimise it; null for flight plans), both cumulative curves, ``mission`` (durati
 legs, time budget), ``vehicle`` (autopilot and parameters of the prediction), ``belief``
 (the belief at mission start on a coarse grid, :func:`pde_search.model.regions.coarse_grid`),
 ``frame``, ``problem``, the algorithm's run and ``format`` (2; format 1 plans had one
-waypoint per look and no flown prediction). Coordinates are [lon, lat] in WGS84 degrees;
+waypoint per look and no flown prediction). A sortie of a search (planned after earlier
+sorties' flown looks) adds ``plan.search`` and the ``earlier_track`` / ``earlier_footprint``
+features: :mod:`pde_search.sortie_geojson` (docs/searches.md). Coordinates are [lon, lat] in WGS84 degrees;
 polygon rings are closed with counter-clockwise exteriors. Headings are compass degrees.
 """
 from __future__ import annotations
