@@ -20,10 +20,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pde_search.errors import InvalidParameter
-from pde_search.geo import LocalFrame, math_rad
+from pde_search.geo import LocalFrame
 from pde_search.model.looks import Looks
 from pde_search.model.posterior import sortie_outlook
 from pde_search.model.problem import Problem
+from pde_search.sortie_geojson import predicted_looks, predicted_track
 
 from . import planning
 from .errors import RequestInvalid, error
@@ -166,14 +167,8 @@ def _decimated(lon, lat) -> list:
 def flown_as_planned(plan_geojson_text: str) -> Flown:
     """The plan's predicted looks (its ``look`` features) and predicted track (``flown_track``)."""
     doc = json.loads(plan_geojson_text)
-    problem = Problem.from_dict(doc["plan"]["problem"])
-    feats = [f["properties"] for f in doc["features"] if f["properties"]["kind"] == "look"]
-    feats.sort(key=lambda p: p["index"])
-    looks = Looks.concat([Looks.from_poses([p["x_m"]], [p["y_m"]], [math_rad(p["heading_deg"])],
-                                           [problem.t_start_s + p["t_s"]], camera=problem.camera,
-                                           altitude_m=p["altitude_m"], vehicle=p.get("vehicle", 0)) for p in feats])
-    track = next((f["geometry"]["coordinates"] for f in doc["features"] if f["properties"]["kind"] == "flown_track"),
-                 [])
+    looks = predicted_looks(doc)
+    track = predicted_track(doc)
     lon = [c[0] for c in track]
     lat = [c[1] for c in track]
     report = {"source": "the plan's predicted flown looks", "looks": len(looks),

@@ -234,12 +234,24 @@ def _cmd_plan(args) -> int:
 
     from .geojson import plan_geojson
 
+    after = None
+    if args.after:  # a sortie of a search: the earlier sorties' flown looks are its fixed prefix
+        from .search_cli import earlier_sorties, load_after
+
+        fixed, earlier = earlier_sorties(load_after(args.after), job.frame)
     plan = _plan_until_done_or_interrupted(job.problem, job.frame, args, algorithm=job.algorithm,
                                            population=job.population, iterations=job.iterations, seed=job.seed,
-                                           vehicle=job.vehicle)
+                                           vehicle=job.vehicle, fixed=fixed if args.after else None)
     doc = plan_geojson(plan)
+    if args.after:
+        from .sortie_geojson import add_search
+
+        add_search(doc, plan, sortie=len(earlier) + 1, earlier=earlier)
+        s = doc["plan"]["search"]
+        after = (f"; sortie {s['sortie']}: conditional J={s['conditional_detection_probability']:.6f}, "
+                 f"P(success)={s['cumulative_detection_probability']:.6f}")
     _write_out(args.out, json.dumps(doc, indent=None if args.compact else 1) + "\n")
-    print(summary_line(label, doc) + f" -> {args.out}", file=sys.stderr)
+    print(summary_line(label, doc) + (after or "") + f" -> {args.out}", file=sys.stderr)
     return 0
 
 
@@ -294,6 +306,12 @@ def _cmd_export(args) -> int:
         with open(args.out, "w") as f:
             f.write(content)
     return 0
+
+
+def _cmd_flown(args) -> int:
+    from .search_cli import flown_command
+
+    return flown_command(args)
 
 
 def _cmd_looks(args) -> int:
@@ -351,6 +369,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="random seed (recorded in the plan; random if omitted)")
     p.add_argument("--cell-m", type=float, default=None, help="grid cell side in metres (default 1)")
     p.add_argument("--threads", type=int, default=None, help="planner threads (default: all cores)")
+    p.add_argument("--after", action="append", default=[], metavar="LOOKS.json",
+                   help="a sortie of a search: the looks an earlier sortie flew (pde-search looks/flown --out), "
+                        "repeated in sortie order; planned against them (same last-seen time)")
     p.add_argument("--out", required=True, help="output GeoJSON file, or - for stdout")
     p.add_argument("--compact", action="store_true", help="write JSON without indentation")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -388,6 +409,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="read a log cut inside a record (power loss) up to its last whole record")
     k.add_argument("--out", default=None, help="write the looks (Looks.to_dict + the report) to this JSON file")
     k.set_defaults(func=_cmd_looks)
+
+    f = sub.add_parser("flown", help="a sortie flown as planned: its plan's predicted looks, for plan --after")
+    f.add_argument("plan", help="the sortie's plan GeoJSON")
+    f.add_argument("--out", required=True, help="looks JSON file (as pde-search looks --out), or - for stdout")
+    f.set_defaults(func=_cmd_flown)
     return ap
 
 

@@ -80,6 +80,26 @@ def add_search(doc: dict, plan: Plan, *, sortie: int, earlier: list[dict]) -> di
     return doc
 
 
+def predicted_looks(doc: dict) -> Looks:
+    """The looks a plan GeoJSON says its sortie flies (its ``look`` features: pose, time after the first
+    leg, altitude; footprint and P_D from ``plan.problem``'s camera): what "flown as planned" stores."""
+    from .geo import math_rad
+    from .model.problem import Problem
+
+    problem = Problem.from_dict(doc["plan"]["problem"])
+    feats = sorted((f["properties"] for f in doc["features"] if f["properties"].get("kind") == "look"),
+                   key=lambda p: p["index"])
+    return Looks.concat([Looks.from_poses([p["x_m"]], [p["y_m"]], [math_rad(p["heading_deg"])],
+                                          [problem.t_start_s + p["t_s"]], camera=problem.camera,
+                                          altitude_m=p["altitude_m"], vehicle=p.get("vehicle", 0)) for p in feats])
+
+
+def predicted_track(doc: dict) -> list:
+    """The plan's predicted track, ``[[lon, lat], ...]`` (its ``flown_track`` feature), [] without one."""
+    return next((f["geometry"]["coordinates"] for f in doc["features"]
+                 if f["properties"].get("kind") == "flown_track"), [])
+
+
 def search_summary(doc: dict) -> dict | None:
     """``plan.search`` without the heat map (what the API's plan result repeats), None for a single-sortie plan."""
     search = doc["plan"].get("search")
