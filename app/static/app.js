@@ -32,6 +32,9 @@ const KINDS = {
       fillOpacity: 1 }) },
   look: { z: 65, point: true, legend: "photo positions",
     style: { radius: 2.5, color: "#ef6c00", weight: 1, fillColor: "#ef6c00", fillOpacity: 0.9 } },
+  earlier_footprint: { z: 8, legend: "earlier sorties' footprints", fill: true,
+    style: { color: "#6a1b9a", weight: 0.5, fillColor: "#ba68c8", fillOpacity: 0.08 } },
+  earlier_track: { z: 52, legend: "earlier sorties' flown tracks", style: { color: "#6a1b9a", weight: 2, dashArray: "6 3" } },
   last_known_position: { z: 70, point: true, legend: "last known position",
     style: { radius: 7, color: "#ad1457", weight: 3, fillColor: "#fff", fillOpacity: 1 } },
 };
@@ -438,18 +441,21 @@ function tooltipText(p) {
   return kind.replace(/_/g, " ");
 }
 
-/* The belief at mission start as an image over the search area, from plan.belief (separable masses). */
+/* The belief at mission start as an image over the search area, from plan.belief (separable masses), or, for a
+ * sortie of a search, the posterior after the earlier sorties (plan.search.posterior: mass[j][i]). */
 function heatmapLayer(doc) {
-  const g = doc.plan && doc.plan.belief;
+  const post = doc.plan && doc.plan.search && doc.plan.search.posterior;
+  const g = post || (doc.plan && doc.plan.belief);
   const area = doc.features.find((f) => kindOf(f) === "search_area");
   if (!g || !area) return null;
-  const max = Math.max(...g.mass_x) * Math.max(...g.mass_y);
+  const cell = post ? (i, j) => post.mass[j][i] : (i, j) => g.mass_x[i] * g.mass_y[j];
+  const max = post ? Math.max(...post.mass.flat()) : Math.max(...g.mass_x) * Math.max(...g.mass_y);
   const canvas = document.createElement("canvas");
   canvas.width = g.nx; canvas.height = g.ny;
   const ctx = canvas.getContext("2d"), img = ctx.createImageData(g.nx, g.ny);
   let painted = 0;
   for (let j = 0; j < g.ny; j++) for (let i = 0; i < g.nx; i++) {
-    const v = max > 0 ? (g.mass_x[i] * g.mass_y[j]) / max : 0;
+    const v = max > 0 ? cell(i, j) / max : 0;
     const o = 4 * ((g.ny - 1 - j) * g.nx + i); // row 0 of the image is the north edge
     if (v < 0.02) continue;
     const [r, gr, b] = ramp(v);
@@ -471,7 +477,7 @@ function ramp(v) {
 function drawLegend(doc) {
   const present = new Set(doc.features.map(kindOf));
   const rows = [];
-  if (doc.plan && doc.plan.belief) rows.push(`<div><i class="fill" style="background:linear-gradient(90deg,#ffffcc,#fd8d3c,#800026);border-color:#fd8d3c"></i>belief at take-off</div>`);
+  if (doc.plan && doc.plan.belief) rows.push(`<div><i class="fill" style="background:linear-gradient(90deg,#ffffcc,#fd8d3c,#800026);border-color:#fd8d3c"></i>${doc.plan.search ? "posterior at take-off (earlier sorties found nothing)" : "belief at take-off"}</div>`);
   for (const [kind, e] of Object.entries(KINDS)) {
     if (!present.has(kind) || !e.legend) continue;
     const s = styleOf(e, { probability: 0.5, index: 1 });
@@ -497,7 +503,10 @@ function showSummary(doc) {
     (m ? `${m.looks} photos along ${m.legs} legs, flight ${formatDuration(m.duration_s)} ` +
          `(budget ${formatDuration(m.budget_s)}). ` : `${p.problem.looks} looks. `) +
     "First leg " + (after > 0 ? `${formatDuration(after)} after last seen` : "when last seen") +
-    (b ? `: ${(100 * b.mass_in_area).toFixed(0)} % of the belief inside the area.` : ".");
+    (b ? `: ${(100 * b.mass_in_area).toFixed(0)} % of the belief inside the area.` : ".") +
+    (p.search ? ` Sortie ${p.search.sortie} of a search: conditional J ${p.search.conditional_detection_probability.toFixed(4)}` +
+      ` (given the earlier sorties found nothing), P(found) after it ${p.search.cumulative_detection_probability.toFixed(4)},` +
+      ` P(undetected) ${p.search.p_undetected.toFixed(4)}; the heat map is the posterior.` : "");
   drawChart(p.cumulative_detection);
   $("#uploads").hidden = state.vehicles.length === 0;
 }
