@@ -15,7 +15,7 @@ from pde_search.flight.logs.clock import iso_utc
 from pde_search.model.looks import Looks
 
 from . import store
-from .models import PlanRow, utcnow
+from .models import CANCELLED, FAILED, PlanRow, utcnow
 from .search_planning import Flown, SearchSpec, SortieJobSpec
 from .search_tables import FlownRow, SearchRow, SortieRow
 
@@ -63,9 +63,13 @@ def flown_of(db: Session, search_id: str) -> dict[int, FlownRow]:
 
 def sortie_context(db: Session, search_id: str) -> dict:
     """What planning the next sortie needs: the search, the next number, the earlier sorties' flown looks in
-    order (409 when one has no record of what it flew)."""
+    order (409 when one has no record of what it flew; a sortie whose plan failed or was cancelled and that
+    has none was not flown: it adds no looks and does not block)."""
     search = get_search(db, search_id)
     sorties, flown = sorties_of(db, search_id), flown_of(db, search_id)
+    status = dict(db.execute(select(PlanRow.id, PlanRow.status).where(PlanRow.id.in_([s.plan_id for s in sorties])))
+                  .all())
+    sorties = [s for s in sorties if s.id in flown or status.get(s.plan_id) not in (FAILED, CANCELLED)]
     missing = [s.number for s in sorties if s.id not in flown]
     if missing:
         raise Conflict(f"sortie {missing[0]} of search {search_id} has no record of what it flew: POST "
@@ -73,8 +77,8 @@ def sortie_context(db: Session, search_id: str) -> dict:
     earlier = [{"sortie": s.number, "looks": flown[s.id].n_looks, "source": flown[s.id].source,
                 "track": flown[s.id].track} for s in sorties]
     looks = Looks.concat([Looks.from_dict(flown[s.id].looks) for s in sorties])
-    return {"search": {"id": search.id, "request": search.request}, "number": len(sorties) + 1, "earlier": earlier,
-            "fixed": looks}
+    return {"search": {"id": search.id, "request": search.request}, "number": len(sorties_of(db, search_id)) + 1,
+            "earlier": earlier, "fixed": looks}
 
 
 def create_sortie(db: Session, search_id: str, number: int, spec: SortieJobSpec, request: dict, takeoff_utc: float,

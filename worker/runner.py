@@ -106,8 +106,12 @@ class Worker:
         t0 = time.perf_counter()
         preset = get_preset("experiment")
         for algorithm in ("flyable_pde", "pde"):  # the default and the paper's kernels (and the flight model)
-            make_plan(preset.problem(cell_m=4.0), preset.frame, algorithm=algorithm, population=4, iterations=1,
-                      seed=0, threads=self.threads)
+            plan = make_plan(preset.problem(cell_m=4.0), preset.frame, algorithm=algorithm, population=4,
+                             iterations=1, seed=0, threads=self.threads)
+        from pde_search.model.posterior import posterior_heat_map, sortie_outlook
+
+        sortie_outlook(plan.problem, plan.flight.looks, plan.flight.looks)  # a search's kernels (numba cache)
+        posterior_heat_map(plan.problem, plan.flight.looks)
         log.info("worker %s: planner ready in %.2f s", self.id, time.perf_counter() - t0)
 
     def run(self) -> int:

@@ -227,3 +227,17 @@ def test_a_log_may_be_larger_than_a_json_body(tmp_path, files):
     with eng.connect() as conn:
         assert conn.execute(select(func.count()).select_from(SortieRow.__table__)).scalar() == 1
     eng.dispose()
+
+
+def test_a_cancelled_sortie_was_not_flown(client, files):
+    sid = new_search(client)
+    s1 = new_sortie(client, sid).json()
+    assert client.post(f"/plans/{s1['plan_id']}/cancel").json()["status"] == "cancelled"
+    r = new_sortie(client, sid, takeoff="2024-05-01T10:00:30Z")
+    assert r.status_code == 202, r.text
+    assert r.json()["number"] == 2 and r.json()["fixed_looks"] == 0
+    # sortie 2 has no record yet: it blocks sortie 3; once its log is in, sortie 3 counts its looks only
+    assert new_sortie(client, sid).status_code == 409
+    assert upload(client, sid, 1, files["f.tlog"], "f.tlog").status_code == 201  # sortie 1 flew after all
+    r = new_sortie(client, sid)
+    assert r.status_code == 409 and "sortie 2" in r.json()["detail"]
