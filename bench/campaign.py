@@ -77,7 +77,10 @@ def campaign(name: str, seed: int, *, population: int, iterations: int, cell_m: 
             o = sortie_outlook(problem, before, plan.flight.looks)
             cumulative.append(o.j_after)
             conditional.append(o.conditional)
-        out[strategy] = {"cumulative": cumulative, "conditional": conditional}
+        # what the sorties searched twice: the sum of their own J on the prior minus J of all of them
+        ev = FastEvaluator(base_problem(preset, cell_m, speed_factor))
+        overlap = sum(ev.looks_fitness(b) for b in flown) - cumulative[-1]
+        out[strategy] = {"cumulative": cumulative, "conditional": conditional, "overlap": overlap}
     base = base_problem(preset, cell_m, speed_factor)
     long_problem = sortie_problem(preset, cell_m, 1, gap_s, looks=SORTIES * base.looks, speed_factor=speed_factor)
     plan = make_plan(long_problem, frame, seed=1000 * seed + 1, **budget)
@@ -85,7 +88,7 @@ def campaign(name: str, seed: int, *, population: int, iterations: int, cell_m: 
     ev = FastEvaluator(base)
     cut = [base.t_start_s + k * base.looks * base.dt_s for k in range(1, SORTIES + 1)]
     cumulative = [ev.looks_fitness(looks.take(looks.t_s <= t + 1e-9)) for t in cut]
-    out["one long sortie"] = {"cumulative": cumulative, "conditional": [None] * SORTIES}
+    out["one long sortie"] = {"cumulative": cumulative, "conditional": [None] * SORTIES, "overlap": None}
     return out
 
 
@@ -120,9 +123,11 @@ def section(results: dict, factor: float) -> list[str]:
              f"the presets with the target's drift x {factor:g}")
     lines = [f"## Target drift: {title}", "",
              "Cumulative probability of success after sortie 1, 2, 3 (one long sortie: after its first N, 2N, 3N "
-             "look times); best after sortie 3 in bold:", "",
-             "| scenario | strategy | after 1 | after 2 | after 3 | conditional J of sorties 2, 3 |",
-             "|---|---|---|---|---|---|"]
+             "look times); best after sortie 3 in bold. *Searched twice*: the sum of the three sorties' own J on the "
+             "prior minus the J of all three, the probability spent on cells an earlier sortie had already covered "
+             "(0: the sorties never overlap, and the update has nothing to change):", "",
+             "| scenario | strategy | after 1 | after 2 | after 3 | conditional J of sorties 2, 3 | searched twice |",
+             "|---|---|---|---|---|---|---|"]
     verdicts = []
     for name, runs in results.items():
         finals = {s: np.mean([r[s]["cumulative"][-1] for r in runs]) for s in STRATEGIES}
@@ -133,7 +138,8 @@ def section(results: dict, factor: float) -> list[str]:
                 cells[-1] = f"**{cells[-1]}**"
             cond = ("—" if s == "one long sortie" else
                     ", ".join(fmt([r[s]["conditional"][k] for r in runs]) for k in (1, 2)))
-            lines.append(f"| {name} | {s} | " + " | ".join(cells) + f" | {cond} |")
+            twice = "—" if s == "one long sortie" else fmt([r[s]["overlap"] for r in runs])
+            lines.append(f"| {name} | {s} | " + " | ".join(cells) + f" | {cond} | {twice} |")
         seq, prior = finals["sequential"], finals["from prior"]
         wins = sum(r["sequential"]["cumulative"][-1] > r["from prior"]["cumulative"][-1] for r in runs)
         verdicts.append(f"- scenario {name}: sequential {seq:.4f} vs from prior {prior:.4f} after 3 sorties "
@@ -151,9 +157,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenarios", nargs="+", default=SCENARIOS, choices=SCENARIOS)
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--population", type=int, default=100)
-    ap.add_argument("--iterations", type=int, default=30)
-    ap.add_argument("--cell-m", type=float, default=2.0)
+    ap.add_argument("--population", type=int, default=300)
+    ap.add_argument("--iterations", type=int, default=60)
+    ap.add_argument("--cell-m", type=float, default=1.0)
     ap.add_argument("--gap-s", type=float, default=0.0, help="time between sorties (s): landing, battery swap")
     ap.add_argument("--speed-factors", type=float, nargs="+", default=[1.0, 0.1],
                     help="scale the presets' target drift: one section per factor")
