@@ -20,6 +20,7 @@ from fastapi.responses import JSONResponse
 from sqlalchemy.exc import SQLAlchemyError
 
 from . import dbfaults
+from .bodycheck import replaying
 from .db import DatabaseBusy
 from .dbguard import DatabaseFault
 from . import search_schemas
@@ -147,7 +148,7 @@ async def database_error_handler(request: Request, exc: SQLAlchemyError) -> JSON
 
 
 #: the flight log upload route, whose bodies may be larger (``larger`` of :class:`BodySizeLimit`)
-LOG_UPLOAD_PATH = re.compile(r"/searches/[^/]+/sorties/[^/]+/log")
+LOG_UPLOAD_PATH = re.compile(r"/searches/[^/]+/sorties/[^/]+/log$")
 
 
 class BodySizeLimit:
@@ -165,7 +166,7 @@ class BodySizeLimit:
     def _limit(self, scope) -> tuple[int, str]:
         path = scope.get("path", "")
         for pattern, limit in self.larger.items():
-            if pattern.fullmatch(path):
+            if pattern.search(path):  # (behind a proxy prefix too)
                 return int(limit), "PDE_MAX_LOG_BYTES"
         return self.max_bytes, "PDE_MAX_BODY_BYTES"
 
@@ -210,13 +211,4 @@ class BodySizeLimit:
             if not message.get("more_body", False):
                 break
         body = b"".join(chunks)
-        replayed = False
-
-        async def replay():
-            nonlocal replayed
-            if not replayed:
-                replayed = True
-                return {"type": "http.request", "body": body, "more_body": False}
-            return await receive()
-
-        await self.app(scope, replay, send)
+        await self.app(scope, replaying(body, receive), send)
