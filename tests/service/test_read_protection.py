@@ -44,10 +44,13 @@ def read_routes(client) -> list[str]:
 def test_every_read_route_needs_the_token(protected):
     client, pid = protected
     routes = [p for p in read_routes(client) if p not in OPEN_READS]
+    search = client.post("/searches", json={"scenario": "experiment", "last_seen": "2024-05-01T09:59:50Z"},
+                         headers=GOOD).json()["id"]
+    assert "/searches/{search_id}" in routes
     assert {"/plans", "/plans/{plan_id}", "/plans/{plan_id}.geojson", "/plans/{plan_id}/mission.plan",
             "/plans/{plan_id}/mission.waypoints", "/plans/{plan_id}/path.gpx", "/plans/{plan_id}/path.kml"} <= set(routes)
     for route in routes:
-        url = route.replace("{plan_id}", pid)
+        url = route.replace("{plan_id}", pid).replace("{search_id}", search)
         r = client.get(url)
         assert r.status_code == 401, (route, r.text)
         assert r.headers["www-authenticate"] == "Bearer" and pid not in r.text
@@ -73,6 +76,8 @@ def test_writes_still_need_the_token(protected):
     client, pid = protected
     assert client.post("/plans", json=EXPERIMENT_SMALL).status_code == 401
     assert client.post(f"/plans/{pid}/cancel").status_code == 401
+    assert client.post("/searches", json={"scenario": "experiment", "last_seen": "2024-05-01T09:59:50Z"}).status_code \
+        == 401
 
 
 @pytest.mark.parametrize("host,setting,protected_", [
