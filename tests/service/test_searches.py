@@ -12,7 +12,7 @@ from sqlalchemy import create_engine, func, select
 
 from app.search_tables import FlownRow, SortieRow
 from pde_search.model.looks import Looks
-from tests.log_writers import FRAME, T0, Flight, latlon, write_dataflash, write_gpx, write_tlog
+from tests.log_writers import FRAME, T0, Flight, latlon, write_dataflash, write_gpx, write_tlog, write_ulog
 
 from .conftest import TestClient, create_app, settings_for
 
@@ -54,7 +54,8 @@ def files(tmp_path):
     write_tlog(tmp_path / "nopos.tlog", flight, position=False)
     write_dataflash(tmp_path / "f.bin", flight)
     write_gpx(tmp_path / "f.gpx", flight.pos_t)
-    for name in ("f.tlog", "nopos.tlog", "f.bin", "f.gpx"):
+    write_ulog(tmp_path / "f.ulg", flight)
+    for name in ("f.tlog", "nopos.tlog", "f.bin", "f.gpx", "f.ulg"):
         out[name] = (tmp_path / name).read_bytes()
     return out
 
@@ -125,8 +126,8 @@ def test_a_search_and_its_sorties(client, files):
     np.testing.assert_allclose(fixed.t_s, T0 + np.arange(1.05, 20, 1.0) - (T0 - 10.0), atol=1e-3)
 
 
-@pytest.mark.parametrize("name", ["f.bin", "f.gpx"])
-def test_dataflash_and_gpx_logs(client, files, name):
+@pytest.mark.parametrize("name", ["f.bin", "f.gpx", "f.ulg"])
+def test_dataflash_ulog_and_gpx_logs(client, files, name):
     sid = new_search(client)
     assert new_sortie(client, sid).status_code == 202
     r = upload(client, sid, 1, files[name], name)
@@ -134,6 +135,8 @@ def test_dataflash_and_gpx_logs(client, files, name):
     rep = r.json()["report"]
     if name == "f.bin":
         assert rep["format"] == "dataflash" and rep["source"] == "camera events (CAM)" and rep["looks"] == 19
+    elif name == "f.ulg":
+        assert rep["format"] == "ulog" and rep["source"] == "camera events (camera_capture)" and rep["looks"] == 19
     else:  # no camera events: the track at the planned look times that lie inside it (10:00:00.6 .. 10:00:19.6)
         assert rep["format"] == "gpx" and rep["source"] == "planned look times" and rep["looks"] == 20
         assert rep["skipped"] == {"planned time outside the log": 10}
