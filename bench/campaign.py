@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import json
 import os
 import sys
 import time
@@ -94,6 +95,7 @@ def campaign(name: str, seed: int, *, population: int, iterations: int, cell_m: 
 
 def fmt(values, scale=1.0) -> str:
     v = np.asarray(values, float) * scale
+    v = np.where(np.abs(v) < 1e-12, 0.0, v)  # rounding of a difference that is 0
     return f"{v.mean():.4f}" if len(v) == 1 else f"{v.mean():.4f} ± {v.std():.4f}"
 
 
@@ -112,10 +114,31 @@ def report(all_results: dict, args, elapsed_s: float) -> str:
     ]
     for factor, results in all_results.items():
         lines += section(results, factor)
+    lines += READING
     lines += ["Reproduce: `nice -n 10 .venv/bin/python bench/campaign.py` "
               f"(`--seeds {args.seeds} --population {args.population} --iterations {args.iterations} "
               f"--cell-m {args.cell_m:g} --speed-factors {' '.join(f'{f:g}' for f in args.speed_factors)}`).", ""]
     return "\n".join(lines)
+
+
+READING = [
+    "## Reading", "",
+    "- The update can only help where a sortie planned from the prior would search again what an earlier "
+    "sortie covered (in the target's initial position: a cell seen at time t is where the person would be "
+    "then). *Searched twice* measures it. In scenarios 1, 3 and 6 as the paper gives them the target moves "
+    "at 5 m/s (150 m in scenario 1's 30-s sortie): three short sorties from the start never cover an initial "
+    "position twice, so planning against the flown looks and planning from the prior are the same problem "
+    "(identical plans, to the bit). The experiment's area is small: there sortie 2 from the prior re-searches "
+    "and the update pays.",
+    "- With the drift slowed to a tenth (a person walking, 0.5 m/s, where the paper's vehicle-speed target "
+    "made 5 m/s), the sorties overlap and sequential replanning beats planning from the prior on every "
+    "scenario and every seed; it also keeps the conditional J of sorties 2 and 3 near sortie 1's, while "
+    "from-prior sorties find less and less.",
+    "- The one long sortie never lands: it does not fly back to the start twice, which is worth more than "
+    "replanning on the fast-target presets. In scenarios 3 and 6 (preset drift) the third short sortie "
+    "finds nothing with either strategy (conditional J 0): by then the belief has drifted where no path from "
+    "the start reaches it within the optimiser's budget (a flat J of 0 gives the optimiser nothing to follow), "
+    "while the long sortie is already there.", ""]
 
 
 def section(results: dict, factor: float) -> list[str]:
@@ -183,6 +206,9 @@ def main(argv=None) -> int:
                     f"{s} " + " ".join(f"{v:.4f}" for v in r[s]["cumulative"]) for s in STRATEGIES)
                     + f" ({time.perf_counter() - t:.1f} s)", flush=True)
     text = report(all_results, args, time.perf_counter() - t0)
+    if not args.quick:  # the raw numbers beside the report
+        with open(args.out.with_suffix(".json"), "w") as f:
+            json.dump({f"{k:g}": v for k, v in all_results.items()}, f, indent=1)
     if args.quick:
         print(text)
     else:
