@@ -74,7 +74,9 @@ def build_search(req: CustomSearchRequest | PresetSearchRequest, settings: Setti
         spec = planning.build_preset(PresetPlanRequest.model_validate(probe), settings)
         body["sigma_fraction"] = spec.request["sigma_fraction"]
     else:
-        probe["uav"] = {"start": body["last_known"]}
+        # the sortie's UAV comes later: a high probe altitude, so that the footprint checks (target area,
+        # grid cell) do not refuse an incident that a sortie flying higher could search
+        probe["uav"] = {"start": body["last_known"], "altitude_m": 100.0}
         spec = planning.build_custom(CustomPlanRequest.model_validate(probe), settings)
         body["target"]["sigma_m"] = spec.request["target"]["sigma_m"]
     return SearchSpec(req.name, body, spec.problem, spec.frame, last_seen)
