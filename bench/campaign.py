@@ -128,7 +128,7 @@ READING = [
     "then). *Searched twice* measures it. In scenarios 1, 3 and 6 as the paper gives them the target moves "
     "at 5 m/s (150 m in scenario 1's 30-s sortie): three short sorties from the start never cover an initial "
     "position twice, so planning against the flown looks and planning from the prior are the same problem "
-    "(identical plans, to the bit). The experiment's area is small: there sortie 2 from the prior re-searches "
+    "(the same cumulative probabilities, to the bit). The experiment's area is small: there sortie 2 from the prior re-searches "
     "and the update pays.",
     "- With the drift slowed to a tenth (a person walking, 0.5 m/s, where the paper's vehicle-speed target "
     "made 5 m/s), the sorties overlap and sequential replanning beats planning from the prior on every "
