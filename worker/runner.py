@@ -106,8 +106,12 @@ class Worker:
         t0 = time.perf_counter()
         preset = get_preset("experiment")
         for algorithm in ("flyable_pde", "pde"):  # the default and the paper's kernels (and the flight model)
-            make_plan(preset.problem(cell_m=4.0), preset.frame, algorithm=algorithm, population=4, iterations=1,
-                      seed=0, threads=self.threads)
+            plan = make_plan(preset.problem(cell_m=4.0), preset.frame, algorithm=algorithm, population=4,
+                             iterations=1, seed=0, threads=self.threads)
+        from pde_search.model.posterior import posterior_heat_map, sortie_outlook
+
+        sortie_outlook(plan.problem, plan.flight.looks, plan.flight.looks)  # a search's kernels (numba cache)
+        posterior_heat_map(plan.problem, plan.flight.looks)
         log.info("worker %s: planner ready in %.2f s", self.id, time.perf_counter() - t0)
 
     def run(self) -> int:
@@ -163,7 +167,9 @@ class Worker:
         from pde_search.geojson import plan_geojson, plan_summary
         from pde_search.optimizers import Cancelled
         from pde_search.planner import make_plan
+        from pde_search.model.looks import Looks
         from pde_search.model.problem import Problem
+        from pde_search.sortie_geojson import add_search, search_summary
 
         s = self.settings
         run = _Run(job)
@@ -212,10 +218,14 @@ class Worker:
                 problem = Problem.from_dict(job.problem)
                 frame = LocalFrame.from_dict(job.frame)
                 vehicle = vehicle_from_spec(**((job.spec or {}).get("vehicle") or {}))
+                search = (job.spec or {}).get("search")  # a sortie of a search: its earlier sorties' flown looks
+                fixed = Looks.from_dict(job.spec["fixed"]) if search else None
                 plan = make_plan(problem, frame, algorithm=job.algorithm, population=job.population,
-                                 iterations=job.iterations, seed=job.seed, vehicle=vehicle, callback=callback,
-                                 cancel=cancel, threads=self.threads)
+                                 iterations=job.iterations, seed=job.seed, vehicle=vehicle, fixed=fixed,
+                                 callback=callback, cancel=cancel, threads=self.threads)
                 doc = plan_geojson(plan)
+                if search:
+                    add_search(doc, plan, sortie=search["sortie"], earlier=search["earlier"])
                 text = json.dumps(doc, allow_nan=False, separators=(",", ":"))
             except Cancelled:
                 return self._stopped(run)
@@ -226,6 +236,8 @@ class Worker:
                 log.exception("worker %s: plan %s attempt %d failed", self.id, job.id, job.attempt)
                 return queue.fail(self.Session, job, self.id, f"{type(exc).__name__}: {exc}", retry=True)
             summary = plan_summary(doc)
+            if search_summary(doc) is not None:
+                summary["search"] = search_summary(doc)
             if queue.succeed(self.Session, job, self.id, text, summary):
                 log.info("worker %s: plan %s succeeded, J=%.6f in flight in %.2f s", self.id, job.id,
                          summary["detection_probability"],
