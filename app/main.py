@@ -115,6 +115,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     mission = _mission_router()
     if mission is not None:
         app.include_router(mission)
+        from .routes import fleet  # a fleet plan's vehicles (issue 12); builds on the mission routes
+
+        app.include_router(fleet.router)
     return app
 
 

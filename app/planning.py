@@ -75,10 +75,15 @@ class JobSpec:
     iterations: int
     seed: int
     vehicle: Vehicle = field(default_factory=ArduCopter)
+    #: several vehicles (app.fleet_planning): {"spec": pde_search.fleet.spec_to_dict(...), "rounds": n}
+    fleet: dict | None = None
 
     def context(self) -> dict:
         """The plan's ``spec`` column: what the worker needs besides the problem."""
-        return {"vehicle": vehicle_to_spec(self.vehicle)}
+        ctx = {"vehicle": vehicle_to_spec(self.vehicle)}
+        if self.fleet is not None:
+            ctx["fleet"] = self.fleet
+        return ctx
 
 
 def with_climb(problem: Problem, last_seen, vehicle: Vehicle) -> Problem:
@@ -382,6 +387,9 @@ def build_preset(req: PresetPlanRequest, settings: Settings) -> JobSpec:
 
 
 def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Settings) -> JobSpec:
-    if isinstance(req, PresetPlanRequest):
-        return build_preset(req, settings)
-    return build_custom(req, settings)
+    job = build_preset(req, settings) if isinstance(req, PresetPlanRequest) else build_custom(req, settings)
+    if getattr(req, "fleet", None) is not None:  # several vehicles (issue 12)
+        from .fleet_planning import with_fleet
+
+        job = with_fleet(job, req, settings)
+    return job

@@ -96,6 +96,11 @@ class Grid(RequestModel):
     cell_m: float = Field(1.0, gt=0, le=1000, description="belief grid cell side (m)")
 
 
+FLEET_DOC = ("several vehicles in one search (docs/fleet.md): {\"vehicles\": [{\"start\": {lat, lon}, "
+             "\"altitude_m\", \"max_speed_mps\", \"camera\", \"vehicle\", \"takeoff_delay_s\", \"name\"}, ...], "
+             "\"deconfliction\": {\"mode\": \"separation\"|\"altitude\", \"min_separation_m\", "
+             "\"vertical_separation_m\", \"stagger_s\", \"sample_s\"}, \"rounds\"}; checked as "
+             "app.fleet_schemas.FleetRequest")
 LAST_SEEN_DOC = ("when the person was last seen: seconds before take-off (a number >= 0), or an ISO 8601 time "
                  "with a zone (e.g. 2026-12-14T09:20:00+07:00); default: at take-off. The belief at mission start "
                  "is the last known position's, moved by the target's drift for that long")
@@ -119,6 +124,7 @@ class CustomPlanRequest(RequestModel):
     vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
     grid: Grid = Field(default_factory=Grid)
+    fleet: dict[str, Any] | None = Field(None, description=FLEET_DOC)
 
 
 def _scenario_name(v: Any) -> Any:
@@ -140,6 +146,7 @@ class PresetPlanRequest(RequestModel):
     vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
     grid: Grid = Field(default_factory=Grid)
+    fleet: dict[str, Any] | None = Field(None, description=FLEET_DOC)
 
 
 #: tags of the two request shapes (FastAPI puts them into error locations; app.errors strips them)

@@ -212,10 +212,17 @@ class Worker:
                 problem = Problem.from_dict(job.problem)
                 frame = LocalFrame.from_dict(job.frame)
                 vehicle = vehicle_from_spec(**((job.spec or {}).get("vehicle") or {}))
-                plan = make_plan(problem, frame, algorithm=job.algorithm, population=job.population,
-                                 iterations=job.iterations, seed=job.seed, vehicle=vehicle, callback=callback,
-                                 cancel=cancel, threads=self.threads)
-                doc = plan_geojson(plan)
+                if (job.spec or {}).get("fleet"):  # several vehicles (issue 12)
+                    from worker.fleet import fleet_document
+
+                    doc = fleet_document(problem, frame, job.spec["fleet"], population=job.population,
+                                         iterations=job.iterations, seed=job.seed, callback=callback, cancel=cancel,
+                                         threads=self.threads)
+                else:
+                    plan = make_plan(problem, frame, algorithm=job.algorithm, population=job.population,
+                                     iterations=job.iterations, seed=job.seed, vehicle=vehicle, callback=callback,
+                                     cancel=cancel, threads=self.threads)
+                    doc = plan_geojson(plan)
                 text = json.dumps(doc, allow_nan=False, separators=(",", ":"))
             except Cancelled:
                 return self._stopped(run)

@@ -8,7 +8,8 @@
 - :mod:`.planner`: :func:`plan_fleet` (greedy, then coordinate ascent), :class:`FleetPlan`;
 - :mod:`.sectors`: the field teams' baseline (the area split into K sectors, one pattern each).
 """
-from .planner import FleetPlan, VehiclePlan, plan_fleet
-from .spec import Deconfliction, FleetSpec, FleetVehicle, vehicle_problem
+from .planner import FleetPlan, VehiclePlan, check_fleet, plan_fleet
+from .spec import Deconfliction, FleetSpec, FleetVehicle, spec_from_dict, spec_to_dict, vehicle_problem
 
-__all__ = ["Deconfliction", "FleetPlan", "FleetSpec", "FleetVehicle", "VehiclePlan", "plan_fleet", "vehicle_problem"]
+__all__ = ["Deconfliction", "FleetPlan", "FleetSpec", "FleetVehicle", "VehiclePlan", "check_fleet", "plan_fleet",
+           "spec_from_dict", "spec_to_dict", "vehicle_problem"]

@@ -282,3 +282,9 @@ def plan_fleet(
         redundancy = sum(v.standalone for v in plans) - j_fleet
     return FleetPlan(problem, frame, spec, plans, float(j_fleet), curve, overlap, float(redundancy), report, history,
                      int(seed), evaluations, time.perf_counter() - t_begin)
+
+
+def check_fleet(problem: Problem, spec: FleetSpec) -> None:
+    """Every check :func:`plan_fleet` makes before planning (fields, altitude bands, climbs that
+    conflict whatever the plan), without planning: raises InvalidParameter."""
+    _Fleet(problem, spec)

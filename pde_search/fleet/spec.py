@@ -169,3 +169,36 @@ def vehicle_problem(problem: Problem, spec: FleetSpec, i: int) -> Problem:
         name = {"start_xy": "start_xy", "altitude_m": "altitude_m", "rho_max_m": "speed_mps",
                 "t_start_s": "takeoff_delay_s"}.get(exc.field, exc.field)
         raise InvalidParameter(f"{p}.{name}", exc.reason) from None
+
+
+# ------------------------------------------------------------------ (de)serialise
+def spec_to_dict(spec: FleetSpec) -> dict:
+    """JSON-ready form of a fleet spec (what the service stores in plans.spec)."""
+    from ..flight.vehicle import vehicle_to_spec
+
+    return {
+        "vehicles": [{"name": v.name, "start_xy": [float(c) for c in v.start_xy], "altitude_m": v.altitude_m,
+                      "speed_mps": v.speed_mps, "camera": None if v.camera is None else v.camera.to_dict(),
+                      "vehicle": vehicle_to_spec(v.vehicle), "takeoff_delay_s": float(v.takeoff_delay_s)}
+                     for v in spec.vehicles],
+        "deconfliction": {"mode": spec.deconfliction.mode, "min_separation_m": spec.deconfliction.min_separation_m,
+                          "vertical_separation_m": spec.deconfliction.vertical_separation_m,
+                          "stagger_s": spec.deconfliction.stagger_s, "sample_s": spec.deconfliction.sample_s},
+        "takeoff_s": spec.takeoff_s,
+    }
+
+
+def spec_from_dict(d: dict) -> FleetSpec:
+    """The inverse of :func:`spec_to_dict`."""
+    from ..flight.vehicle import vehicle_from_spec
+
+    vehicles = []
+    for v in d["vehicles"]:
+        cam = v.get("camera")
+        if cam is not None:
+            cam = {k: val for k, val in cam.items() if k in Camera.__dataclass_fields__}
+        vehicles.append(FleetVehicle(tuple(v["start_xy"]), v.get("altitude_m"), v.get("speed_mps"),
+                                     None if cam is None else Camera(**cam),
+                                     vehicle_from_spec(**v.get("vehicle", {})), float(v.get("takeoff_delay_s", 0.0)),
+                                     v.get("name")))
+    return FleetSpec(tuple(vehicles), Deconfliction(**d.get("deconfliction", {})), d.get("takeoff_s"))

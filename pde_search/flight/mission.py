@@ -223,6 +223,9 @@ def plan_waypoints(doc: dict) -> list[PlanWaypoint]:
     """The plan's waypoint features (index 0 = start, 1..M = leg ends), sorted, validated."""
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
         raise InvalidParameter("plan", "must be a plan GeoJSON FeatureCollection")
+    if isinstance(doc.get("plan"), dict) and "fleet" in doc["plan"]:  # pde_search.fleet.geojson
+        raise InvalidParameter("plan", f"is a fleet plan of {len(doc['plan'].get('vehicles') or [])} vehicles, one "
+                                       "mission each: take one vehicle's document (GET /plans/{id}/vehicles/{i}/...)")
     features = doc.get("features")
     if not isinstance(features, list):
         raise InvalidParameter("plan.features", "must be a list of GeoJSON features")
