@@ -93,8 +93,9 @@ def with_fleet(job, req, settings):
     except InvalidParameter as exc:
         raise RequestInvalid([error(fleet_location(exc.field), exc.reason, "invalid_parameter")]) from None
     k = len(vehicles)
-    passes = k * (1 + (fr.rounds if k > 1 else 0))
+    passes = k * (1 + (fr.rounds if k > 1 else 0)) + (1 if fr.joint and k > 1 else 0)
     check_budget(problem, job.population, (job.iterations + 1) * passes - 1, settings)
     request = dict(job.request)
     request["fleet"] = fr.model_dump(mode="json")
-    return dataclasses.replace(job, request=request, fleet={"spec": spec_to_dict(spec), "rounds": fr.rounds})
+    return dataclasses.replace(job, request=request, fleet={"spec": spec_to_dict(spec), "rounds": fr.rounds,
+                                                                       "joint": fr.joint})

@@ -45,3 +45,5 @@ class FleetRequest(RequestModel):
     vehicles: list[FleetVehicleSpec] = Field(min_length=1, max_length=MAX_VEHICLES)
     deconfliction: DeconflictionSpec = Field(default_factory=DeconflictionSpec)
     rounds: int = Field(1, ge=0, le=3, description="coordinate-ascent rounds after the greedy pass")
+    joint: bool = Field(False, description="then one DE over every vehicle's genes at once (the joint check), "
+                                           "kept when it finds a better fleet")

@@ -242,3 +242,50 @@ def test_sector_baseline_scores_its_flown_looks():
     assert abs(base.detection_probability - ref[-1]) < TOL
     assert sorted(base.assignment) == [0, 1]
     assert base.axis in ("x", "y")
+
+
+def test_joint_check_never_loses_and_keeps_the_constraints():
+    problem = area()
+    spec = FleetSpec((FleetVehicle((10, 10)), FleetVehicle((110, 10), vehicle=PX4())),
+                     Deconfliction(min_separation_m=25.0))
+    ascent = plan_fleet(problem, spec, seed=4, rounds=1, **BUDGET)
+    joint = plan_fleet(problem, spec, seed=4, rounds=1, joint=True, **BUDGET)
+    assert joint.history[:2] == ascent.history  # the same greedy and ascent, then the joint check
+    assert len(joint.history) == 3 and joint.history[2] >= joint.history[1]
+    assert joint.detection_probability >= ascent.detection_probability
+    ref = looks_curve(Belief(problem), joint.looks)
+    assert abs(joint.detection_probability - ref[-1]) < TOL
+    assert not joint.separation.violations and fine_min_separation(joint) >= 25.0
+
+
+def test_joint_kernel_scores_the_union_of_flown_looks():
+    """JointEncoding's fitness of a feasible candidate is J of the vehicles' predicted looks together."""
+    from pde_search.fleet.joint import JointEncoding
+    from pde_search.optimizers.legs import LegEncoding
+
+    problem = area()
+    spec = FleetSpec((FleetVehicle((10, 10)), FleetVehicle((110, 90), altitude_m=15.0)),
+                     Deconfliction(min_separation_m=5.0))
+    probs = [vehicle_problem(problem, spec, i) for i in range(2)]
+    vehicles = [v.vehicle for v in spec.vehicles]
+    encs = [LegEncoding(p, v, vehicle_index=i) for i, (p, v) in enumerate(zip(probs, vehicles))]
+    tls = [Timeline.of(p, v) for p, v in zip(probs, vehicles)]
+    T = time_grid(tls, math.hypot(120, 100), 0.1)
+    req = np.array([[0, 5.5], [5.5, 0]])
+    joint = JointEncoding(problem, encs, T, tls, req, math.inf)
+    genes = joint.random(np.random.default_rng(2), 30)
+    fit = joint.population_fitness(genes)
+    from pde_search.model.fitness import FastEvaluator
+    ev = FastEvaluator(problem)
+    checked = 0
+    for g, f in zip(genes, fit):
+        parts = joint.split(g)
+        flights = [predict_flight(p, e.flight_plan(x), v, vehicle_index=i)
+                   for i, (p, e, x, v) in enumerate(zip(probs, encs, parts, vehicles))]
+        rep = separation_report([track_of(T, tl, fl.trajectory) for tl, fl in zip(tls, flights)], tls,
+                                Deconfliction(min_separation_m=5.0))
+        assert (f < 0) == bool(rep.violations)
+        if f >= 0:
+            assert abs(f - ev.looks_fitness(Looks.concat([fl.looks for fl in flights]))) < TOL
+            checked += 1
+    assert checked > 0

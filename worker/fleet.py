@@ -16,6 +16,7 @@ def fleet_document(problem, frame, fleet: dict, *, population: int, iterations: 
                           p.evaluations))
 
     plan = plan_fleet(problem, spec_from_dict(fleet["spec"]), frame=frame, population=population,
-                      iterations=iterations, seed=seed, rounds=int(fleet.get("rounds", 1)), callback=progress,
+                      iterations=iterations, seed=seed, rounds=int(fleet.get("rounds", 1)),
+                      joint=bool(fleet.get("joint", False)), callback=progress,
                       cancel=cancel, threads=threads)
     return fleet_geojson(plan)

@@ -9,8 +9,10 @@ seen twice), scored by one evaluator. J is monotone submodular in the looks, so
 2. **coordinate ascent**: for ``rounds`` rounds re-plan every vehicle with all the others
    fixed, warm-started from its current genes (never worse: the best genes ever scored are
    kept; each round's fleet J is recorded in ``history``);
-3. the best fleet found is returned (ascent only replaces a vehicle's plan when the fleet J
-   rises).
+3. optionally (``joint=True``) the joint check: one DE over all vehicles' genes at once,
+   warm-started from that fleet (:mod:`pde_search.fleet.joint`);
+4. the best fleet found is returned (ascent and the joint check only replace plans when the
+   fleet J rises).
 
 Every vehicle is planned by :class:`pde_search.fleet.encoding.FleetFlyablePDE`, whose
 candidates must keep the deconfliction against the tracks of the vehicles already planned
@@ -42,7 +44,9 @@ from ..model.looks import Looks
 from ..model.problem import Problem
 from ..optimizers import Progress
 from ..planner import numba_threads
+from ..optimizers.legs import LegEncoding
 from .encoding import Constraint, FleetFlyablePDE
+from .joint import JointEncoding, JointPDE
 from .spec import FleetSpec, vehicle_problem
 from .timeline import (SeparationReport, Timeline, climb_track, pair_conflict, required_m, separation_report,
                        time_grid, track_of)
@@ -187,6 +191,7 @@ def plan_fleet(
     iterations: int = 100,
     seed: int | None = None,
     rounds: int = 1,
+    joint: bool = False,
     legs: int | None = None,
     callback: Callable[[Progress], None] | None = None,
     cancel: Callable[[], bool] | None = None,
@@ -208,7 +213,8 @@ def plan_fleet(
     fleet = _Fleet(problem, spec)
     k = len(spec)
     names = _names(spec)
-    passes = k * (1 + (rounds if k > 1 else 0))
+    joint = bool(joint) and k > 1
+    passes = k * (1 + (rounds if k > 1 else 0)) + (1 if joint else 0)
     per_pass = iterations + 1
     evaluations = 0
     seeds = [0] * k
@@ -260,6 +266,21 @@ def plan_fleet(
                 else:
                     seeds[i] = s
             history.append(fleet_j())
+        if joint:  # the joint check over every vehicle's genes at once
+            j_before = fleet_j()
+            genes, j_joint, evals = _joint_check(fleet, population, iterations, _seed_for(seed, 99, 0), progress,
+                                                 cancel, legs)
+            evaluations += evals
+            state["pass"] += 1
+            if j_joint > j_before:
+                for i, g in enumerate(genes):
+                    enc = LegEncoding(fleet.problems[i], fleet.vehicles[i], legs=legs,
+                                      evaluator=FastEvaluator(fleet.problems[i]), vehicle_index=i)
+                    fleet.genes[i] = g
+                    fleet.flights[i] = predict_flight(fleet.problems[i], enc.flight_plan(g), fleet.vehicles[i],
+                                                      vehicle_index=i)
+                    fleet.tracks[i] = track_of(fleet.T, fleet.timelines[i], fleet.flights[i].trajectory)
+            history.append(fleet_j())
         report = separation_report(fleet.tracks, fleet.timelines, spec.deconfliction)
         if report.violations:
             i, j = report.violations[0]
@@ -282,6 +303,22 @@ def plan_fleet(
         redundancy = sum(v.standalone for v in plans) - j_fleet
     return FleetPlan(problem, frame, spec, plans, float(j_fleet), curve, overlap, float(redundancy), report, history,
                      int(seed), evaluations, time.perf_counter() - t_begin)
+
+
+def _joint_check(fleet: _Fleet, population: int, iterations: int, seed: int, callback, cancel, legs):
+    """Run JointPDE from the current fleet: (genes per vehicle, best fleet J, evaluations)."""
+    encs = [LegEncoding(p, v, legs=legs, evaluator=FastEvaluator(p), vehicle_index=i)
+            for i, (p, v) in enumerate(zip(fleet.problems, fleet.vehicles))]
+    k = len(encs)
+    req = np.zeros((k, k))
+    for j in range(k):
+        for i in range(j):
+            req[i, j] = req[j, i] = required_m(fleet.dec, fleet.timelines[i], fleet.timelines[j])
+    enc = JointEncoding(fleet.problem, encs, fleet.T, fleet.timelines, req, fleet.dec.vertical_gap_m)
+    solver = JointPDE(fleet.problem, encoding=enc, warm_start=np.concatenate(fleet.genes), population=population,
+                      iterations=iterations, seed=seed, callback=callback, cancel=cancel)
+    result = solver.solve()
+    return enc.split(solver.best_genes), float(solver.best_fitness), result.evaluations
 
 
 def check_fleet(problem: Problem, spec: FleetSpec) -> None:
