@@ -6,8 +6,12 @@ from __future__ import annotations
 import json
 import time
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
+from mavsdk.plugins.mission_raw_server import MissionRawServerResult
 
 from pde_search.fleet import plan_fleet, spec_from_dict
 from pde_search.flight.mission import build_mission
@@ -16,6 +20,9 @@ from pde_search.model.looks import Looks
 from pde_search.model.problem import Problem
 from pde_search.model.reference import looks_curve
 from pde_search.presets import get_preset
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the MAVLink peers
+from mavsdk_peer import MavsdkAutopilot, assert_same_items  # noqa: E402
 
 FRAME = get_preset("experiment").frame
 
@@ -44,8 +51,17 @@ def wait_succeeded(client, plan_id: str, timeout: float = 120) -> dict:
         time.sleep(0.1)
 
 
-def test_fleet_plan_end_to_end(start_api, start_worker, sqlite_url):
-    api = start_api(sqlite_url)
+@pytest.fixture
+def two_vehicles():
+    vs = [MavsdkAutopilot(), MavsdkAutopilot()]
+    yield vs
+    for v in vs:
+        v.close()
+
+
+def test_fleet_plan_end_to_end(start_api, start_worker, sqlite_url, two_vehicles):
+    a, b = two_vehicles
+    api = start_api(sqlite_url, PDE_VEHICLES=f"alpha={a.url}; bravo={b.url}")
     start_worker(sqlite_url)
     r = api.client.post("/plans", json=fleet_request())
     assert r.status_code == 202, r.text
@@ -81,6 +97,23 @@ def test_fleet_plan_end_to_end(start_api, start_worker, sqlite_url):
     assert api.client.get(f"/plans/{plan_id}/vehicles/2.geojson").status_code == 404
     single = api.client.get(f"/plans/{plan_id}/mission.plan")  # K missions in one document: refused
     assert single.status_code == 422 and "fleet plan" in single.text
+
+    # one MAVLink upload per configured vehicle, each with its own vehicle's mission, each recorded
+    r = api.client.post(f"/plans/{plan_id}/fleet/upload", json={"vehicles": ["bravo"]})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "vehicles"]
+    assert api.client.post(f"/plans/{plan_id}/fleet/upload", json={"vehicles": ["alpha", "zulu"]}).status_code == 404
+    r = api.client.post(f"/plans/{plan_id}/fleet/upload", json={"vehicles": ["bravo", "alpha"], "timeout_s": 10})
+    assert r.status_code == 200, r.text
+    ups = r.json()["uploads"]
+    assert [(u["vehicle"], u["autopilot"], u["result"]) for u in ups] == [("bravo", "ardupilot", "accepted"),
+                                                                        ("alpha", "px4", "accepted")]
+    for i, peer in ((0, b), (1, a)):
+        vdoc = api.client.get(f"/plans/{plan_id}/vehicles/{i}.geojson").json()
+        result, got = peer.wait_mission()
+        assert result == MissionRawServerResult.SUCCESS
+        assert_same_items(got, build_mission(vdoc, autopilot=ups[i]["autopilot"]))
+    recorded = api.client.get(f"/plans/{plan_id}").json()["uploads"]
+    assert sorted((u["vehicle"], u["result"]) for u in recorded) == [("alpha", "accepted"), ("bravo", "accepted")]
 
 
 def plan_spec(api, plan_id, doc) -> dict:
