@@ -500,6 +500,41 @@ function showSummary(doc) {
     (b ? `: ${(100 * b.mass_in_area).toFixed(0)} % of the belief inside the area.` : ".");
   drawChart(p.cumulative_detection);
   $("#uploads").hidden = state.vehicles.length === 0;
+  showFleet(doc);
+}
+
+/* A fleet plan (issue 12): its vehicles' shares and separation, and one upload for the whole fleet. */
+function fleetSize(doc) { return doc && doc.plan && doc.plan.fleet ? doc.plan.vehicles.length : 0; }
+function showFleet(doc) {
+  const k = fleetSize(doc), box = $("#fleet-note"), button = $("#fleet-upload");
+  box.hidden = k === 0; button.hidden = k === 0;
+  $("#vehicle-buttons").hidden = k > 0;
+  if (!k) return;
+  const f = doc.plan.fleet, d = f.deconfliction;
+  const sep = d.min_horizontal_separation_m === null ? "never within the vertical gap" :
+    `${d.min_horizontal_separation_m.toFixed(1)} m`;
+  box.textContent = `${k} vehicles: ` + f.shares.map((s) => `${s.name} ${(100 * s.marginal).toFixed(1)} % ` +
+    `(alone ${(100 * s.standalone).toFixed(1)} %)`).join(", ") +
+    `; overlap ${(100 * f.redundancy).toFixed(2)} %; smallest separation ${sep} (${d.mode}).`;
+  const enough = state.vehicles.length >= k;
+  button.disabled = !enough;
+  button.textContent = enough ? `fleet to ${state.vehicles.slice(0, k).join(", ")}` :
+    `fleet: needs ${k} configured vehicles`;
+}
+
+async function uploadFleet() {
+  const k = fleetSize(state.doc), out = $("#upload-result"), names = state.vehicles.slice(0, k);
+  out.className = "hint"; out.textContent = `uploading to ${names.join(", ")}…`;
+  $("#fleet-upload").disabled = true;
+  try {
+    const r = await api(`plans/${state.planId}/fleet/upload`, { method: "POST", body: { vehicles: names, timeout_s: 30 } });
+    const ups = (r.data && r.data.uploads) || [];
+    out.className = r.ok ? "ok" : "bad";
+    out.textContent = ups.length ? ups.map((u) => `${u.name || u.index} → ${u.vehicle}: ${u.result}`).join("; ") :
+      detailText(r.data) || `HTTP ${r.status}`;
+  } finally {
+    $("#fleet-upload").disabled = false;
+  }
 }
 
 function formatDuration(s) {
@@ -548,11 +583,23 @@ async function download(kind) {
   const id = state.planId, f = FILES[kind];
   const autopilot = $("#autopilot").value;
   const query = kind === "plan" || kind === "waypoints" ? `?autopilot=${autopilot}` : "";
-  const res = await api(f.path(id) + query, { raw: true }); // fetched (not a link) so the token goes with it
+  const k = kind === "geojson" ? 0 : fleetSize(state.doc);
+  if (k) { // a fleet: one file per vehicle, /plans/{id}/vehicles/{i}/...
+    for (let i = 0; i < k; i++) {
+      const name = f.name(id).replace(`pde-${id}`, `pde-${id}-v${i}`);
+      await save(f.path(id).replace(`plans/${id}/`, `plans/${id}/vehicles/${i}/`) + query, name);
+    }
+    return;
+  }
+  await save(f.path(id) + query, f.name(id));
+}
+
+async function save(path, filename) {
+  const res = await api(path, { raw: true }); // fetched (not a link) so the token goes with it
   if (!res.ok) { showResultError(`download failed: HTTP ${res.status}`); return; }
   const url = URL.createObjectURL(await res.blob());
   const a = document.createElement("a");
-  a.href = url; a.download = f.name(id);
+  a.href = url; a.download = filename;
   document.body.appendChild(a); a.click(); a.remove();
   setTimeout(() => URL.revokeObjectURL(url), 10000);
 }
@@ -652,6 +699,7 @@ async function init() {
   form.addEventListener("change", (e) => { if (e.target.dataset.path) drawForm(); });
   $("#cancel-button").onclick = cancelPlan;
   $$("[data-download]").forEach((b) => (b.onclick = () => download(b.dataset.download)));
+  $("#fleet-upload").onclick = uploadFleet;
   $("#preset").onchange = (e) => applyPreset(e.target.value);
 
   if (state.config.token_required && !state.token) await askToken();
