@@ -171,3 +171,15 @@ def test_fleet_needs_the_flyable_planner(client):
     r = client.post("/plans", json=body)
     assert r.status_code == 422
     assert r.json()["detail"][0]["loc"] == ["body", "optimizer", "algorithm"]
+
+
+def test_the_documented_fleet_request_is_accepted(client):
+    from .conftest import REPO
+    import re
+
+    doc = (REPO / "docs" / "fleet.md").read_text()
+    body = json.loads(re.findall(r"```json\n(.*?)```", doc, re.S)[0])
+    r = client.post("/plans", json=body)
+    assert r.status_code == 202, r.text
+    stored = client.get(f"/plans/{r.json()['id']}").json()["request"]["fleet"]
+    assert [v["name"] for v in stored["vehicles"]] == ["north", "south"]
