@@ -182,7 +182,7 @@ def job_from_request(req) -> object:
         raise RequestErrors([(_field(e["loc"]), e["msg"]) for e in exc.errors]) from None
 
 
-def _plan_until_done_or_interrupted(problem, frame, args, **kw):
+def _plan_until_done_or_interrupted(problem, frame, args, run=None, **kw):
     """make_plan with Ctrl-C as a cancel: the optimiser stops at the end of the iteration in progress
     (a KeyboardInterrupt raised inside numba's compiled code would surface as a SystemError)."""
     from .optimizers import Cancelled
@@ -198,8 +198,10 @@ def _plan_until_done_or_interrupted(problem, frame, args, **kw):
     previous = signal.signal(signal.SIGINT, on_sigint) if threading.current_thread() is threading.main_thread() \
         else None
     try:
-        return make_plan(problem, frame, cancel=stop.is_set, threads=args.threads,
-                         callback=None if args.quiet else ProgressBar(), **kw)
+        callback = None if args.quiet else ProgressBar()
+        if run is not None:  # another planner (a fleet): run(cancel=..., callback=...)
+            return run(cancel=stop.is_set, callback=callback)
+        return make_plan(problem, frame, cancel=stop.is_set, threads=args.threads, callback=callback, **kw)
     except Cancelled:
         raise Interrupted() from None
     except SystemError as exc:  # numba's dispatcher wraps an exception raised while it ran
@@ -234,10 +236,22 @@ def _cmd_plan(args) -> int:
 
     from .geojson import plan_geojson
 
-    plan = _plan_until_done_or_interrupted(job.problem, job.frame, args, algorithm=job.algorithm,
-                                           population=job.population, iterations=job.iterations, seed=job.seed,
-                                           vehicle=job.vehicle)
-    doc = plan_geojson(plan)
+    if getattr(job, "fleet", None):  # the request's fleet member (issue 12): the fleet planner
+        from .fleet import plan_fleet, spec_from_dict
+        from .fleet.geojson import fleet_geojson
+
+        def run(cancel, callback):
+            return plan_fleet(job.problem, spec_from_dict(job.fleet["spec"]), frame=job.frame,
+                              population=job.population, iterations=job.iterations, seed=job.seed,
+                              rounds=int(job.fleet.get("rounds", 1)), joint=bool(job.fleet.get("joint", False)),
+                              callback=callback, cancel=cancel, threads=args.threads)
+
+        doc = fleet_geojson(_plan_until_done_or_interrupted(job.problem, job.frame, args, run=run))
+    else:
+        plan = _plan_until_done_or_interrupted(job.problem, job.frame, args, algorithm=job.algorithm,
+                                               population=job.population, iterations=job.iterations, seed=job.seed,
+                                               vehicle=job.vehicle)
+        doc = plan_geojson(plan)
     _write_out(args.out, json.dumps(doc, indent=None if args.compact else 1) + "\n")
     print(summary_line(label, doc) + f" -> {args.out}", file=sys.stderr)
     return 0

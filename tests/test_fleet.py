@@ -289,3 +289,27 @@ def test_joint_kernel_scores_the_union_of_flown_looks():
             assert abs(f - ev.looks_fitness(Looks.concat([fl.looks for fl in flights]))) < TOL
             checked += 1
     assert checked > 0
+
+
+def test_cli_plans_the_fleet_of_a_request(tmp_path, capsys):
+    """`pde-search plan --request` with a fleet member writes the fleet document (not one vehicle's)."""
+    import json
+
+    from pde_search import cli
+    from pde_search.presets import get_preset
+
+    frame = get_preset("experiment").frame
+
+    def ll(x, y):
+        lon, lat = frame.to_lonlat(np.array([x]), np.array([y]))
+        return {"lat": float(lat[0]), "lon": float(lon[0])}
+
+    req = {"scenario": "experiment", "optimizer": {"population": 8, "iterations": 2, "seed": 3},
+           "fleet": {"vehicles": [{"start": ll(10.0, 10.0)}, {"start": ll(60.0, 10.0)}],
+                     "deconfliction": {"min_separation_m": 6.0}, "rounds": 0}}
+    (tmp_path / "req.json").write_text(json.dumps(req))
+    out = tmp_path / "fleet.geojson"
+    assert cli.main(["plan", "--request", str(tmp_path / "req.json"), "--out", str(out), "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    assert len(doc["plan"]["vehicles"]) == 2 and doc["plan"]["fleet"]["vehicles"] == 2
+    assert "J=" in capsys.readouterr().err
