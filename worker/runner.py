@@ -108,6 +108,9 @@ class Worker:
         for algorithm in ("flyable_pde", "pde"):  # the default and the paper's kernels (and the flight model)
             make_plan(preset.problem(cell_m=4.0), preset.frame, algorithm=algorithm, population=4, iterations=1,
                       seed=0, threads=self.threads)
+        from worker.fleet import warm_up_fleet
+
+        warm_up_fleet(self.threads)  # the fleet planner's kernels (issue 12)
         log.info("worker %s: planner ready in %.2f s", self.id, time.perf_counter() - t0)
 
     def run(self) -> int:
