@@ -125,7 +125,7 @@ def report(path: Path, rows, population, iterations, seeds, wall_s: float = floa
              "",
              f"Planner budget per vehicle and pass: population {population}, {iterations} iterations, "
              f"greedy + {ROUNDS} round of coordinate ascent + the joint check (one DE over all vehicles' genes, "
-             "same budget, warm-started from the ascent's fleet); seeds {seeds} (J is their mean, min-max in brackets). "
+             f"same budget, warm-started from the ascent's fleet); seeds {seeds} (J is their mean, min-max in brackets). "
              "Sector baseline: K strips, the best parallel track or expanding square per sector, vehicles "
              "assigned to sectors by the best permutation (deterministic). Both in flight: J of the union of "
              "every vehicle's looks predicted by the flight model (ArduCopter defaults, so at most 10 m/s), "
@@ -185,7 +185,19 @@ def main(argv=None):
     ap.add_argument("--scenarios", nargs="+", default=SCENARIOS)
     ap.add_argument("--out-dir", type=Path, default=None)
     ap.add_argument("--quick", action="store_true", help="tiny budget, one seed, the experiment only, temp dir")
+    ap.add_argument("--report", action="store_true", help="only rewrite fleet.md from fleet_runs.csv")
     a = ap.parse_args(argv)
+    if a.report:
+        out = a.out_dir or ROOT / "results"
+        with open(out / "fleet_runs.csv") as fh:
+            rows = [dict(r, K=int(r["K"]), J=float(r["J"]), elapsed_s=float(r["elapsed_s"]),
+                         min_separation_m=float(r["min_separation_m"]) if r["min_separation_m"] else None)
+                    for r in csv.DictReader(fh)]
+        seeds = sorted({int(r["seed"]) for r in rows if r["seed"]})
+        old = (out / "fleet.md").read_text() if (out / "fleet.md").exists() else ""
+        wall = float(old.split("took ")[1].split(" min")[0]) * 60 if "took " in old else float("nan")
+        report(out / "fleet.md", rows, a.population, a.iterations, seeds, wall)
+        return
     if a.quick:
         out = a.out_dir or Path(tempfile.mkdtemp(prefix="fleet_bench_"))
         run(out, 12, 3, [1], ["experiment"], True)
