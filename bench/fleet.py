@@ -162,6 +162,22 @@ def report(path: Path, rows, population, iterations, seeds, wall_s: float = floa
     lines += ["", f"K >= 2: the planner's mean J beats the sector baseline in {n_win} of {len(beats)} cases, its "
                   f"worst seed in {n_win_all} of {len(beats)}; gain (planner / sectors) from "
                   f"{min(b[2] for b in beats):.3f} to {max(b[2] for b in beats):.3f}." if beats else ""]
+    k1 = {}
+    for name in dict.fromkeys(r["scenario"] for r in rows):
+        pl = [r["J"] for r in rows if r["scenario"] == name and r["K"] == 1 and r["method"] == "planner"]
+        sb = [r["J"] for r in rows if r["scenario"] == name and r["K"] == 1 and r["method"] == "sectors"]
+        if pl and sb and sb[0] > 0:
+            k1[name] = float(np.mean(pl)) / sb[0]
+    if k1 and beats:
+        rel = [b[2] / k1[b[0]] for b in beats if b[0] in k1]
+        lines.append(f"Part of that is the single vehicle's: at K = 1 the flyable planner beats the best single "
+                     f"pattern by {min(k1.values()):.3f}-{max(k1.values()):.3f}x. What the fleet adds beyond it, "
+                     f"(planner / sectors at K) / (planner / sectors at 1), is {min(rel):.3f}-{max(rel):.3f} "
+                     f"(below 1: the sectors scale better from their own weaker K = 1).")
+    lines.append("The sector baseline's separation is not enforced (its transits from neighbouring starts cross: "
+                 "down to the smallest separation in its column); the planner's is, at every instant. Scenario J "
+                 "values are small because the presets' belief (sigma = half the map side) spreads over far more "
+                 "ground than 30-200 looks cover.")
     losses = [b for b in beats if b[3] <= 1]
     if losses:
         lines.append("Cases where a seed did not beat the baseline: "
