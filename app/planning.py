@@ -392,4 +392,6 @@ def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Settings) ->
         from .fleet_planning import with_fleet
 
         job = with_fleet(job, req, settings)
+    else:
+        job.request.pop("fleet", None)  # a one-vehicle request is stored as before
     return job

@@ -13,6 +13,7 @@ from app.settings import ConfigurationError, Settings
 from worker.runner import Worker
 
 from .conftest import EXPERIMENT_SMALL, TestClient, clean_env, free_port, settings_for
+from .test_fleet_api import fleet_request
 from .test_serve import pde_search_command
 
 TOKEN = "s3cret-token"
@@ -28,11 +29,13 @@ def protected(tmp_path_factory):
     app = create_app(Settings(database_url=url, api_token=TOKEN, protect_reads="on", heartbeat_s=60))
     with TestClient(app) as c:
         pid = c.post("/plans", json=EXPERIMENT_SMALL, headers=GOOD).json()["id"]
+        fid = c.post("/plans", json=fleet_request(), headers=GOOD).json()["id"]  # a fleet (issue 12)
         w = Worker(Settings(database_url=url, planner_threads=1))
-        assert w.run_job(queue.claim(w.Session, w.id, 60)) == "succeeded"
+        for _ in range(2):
+            assert w.run_job(queue.claim(w.Session, w.id, 60)) == "succeeded"
         w._beat()  # a worker heartbeat, for /healthz
         w.engine.dispose()
-        yield c, pid
+        yield c, pid, fid
 
 
 def read_routes(client) -> list[str]:
@@ -42,12 +45,14 @@ def read_routes(client) -> list[str]:
 
 
 def test_every_read_route_needs_the_token(protected):
-    client, pid = protected
+    client, pid, fid = protected
     routes = [p for p in read_routes(client) if p not in OPEN_READS]
     assert {"/plans", "/plans/{plan_id}", "/plans/{plan_id}.geojson", "/plans/{plan_id}/mission.plan",
-            "/plans/{plan_id}/mission.waypoints", "/plans/{plan_id}/path.gpx", "/plans/{plan_id}/path.kml"} <= set(routes)
+            "/plans/{plan_id}/mission.waypoints", "/plans/{plan_id}/path.gpx", "/plans/{plan_id}/path.kml",
+            "/plans/{plan_id}/vehicles", "/plans/{plan_id}/vehicles/{index}/mission.plan"} <= set(routes)
     for route in routes:
-        url = route.replace("{plan_id}", pid)
+        # a fleet plan's vehicle routes: the fleet plan and its vehicle 0
+        url = route.replace("{plan_id}", fid if "/vehicles" in route else pid).replace("{index}", "0")
         r = client.get(url)
         assert r.status_code == 401, (route, r.text)
         assert r.headers["www-authenticate"] == "Bearer" and pid not in r.text
@@ -60,7 +65,7 @@ def test_every_read_route_needs_the_token(protected):
 
 
 def test_healthz_stays_open_and_shows_ids_only_with_the_token(protected):
-    client, pid = protected
+    client, pid, _fid = protected
     r = client.get("/healthz")
     assert r.status_code == 200, r.text
     workers = r.json()["workers"]
@@ -70,7 +75,7 @@ def test_healthz_stays_open_and_shows_ids_only_with_the_token(protected):
 
 
 def test_writes_still_need_the_token(protected):
-    client, pid = protected
+    client, pid, _fid = protected
     assert client.post("/plans", json=EXPERIMENT_SMALL).status_code == 401
     assert client.post(f"/plans/{pid}/cancel").status_code == 401
 
