@@ -12,7 +12,7 @@ from pde_search.errors import InvalidParameter
 from pde_search.fleet import Deconfliction, FleetSpec, FleetVehicle, plan_fleet, vehicle_problem
 from pde_search.fleet.encoding import Constraint, SeparatedLegEncoding
 from pde_search.fleet.sectors import sector_baseline
-from pde_search.fleet.timeline import Timeline, climb_track, separation_report, time_grid, track_of
+from pde_search.fleet.timeline import Timeline, separation_report, time_grid, track_of
 from pde_search.flight.flown import predict_flight
 from pde_search.flight.vehicle import PX4, ArduCopter
 from pde_search.model.belief import Belief
@@ -131,7 +131,8 @@ def fleets(draw):
     for i in range(k):
         alt = 6.0 + i * (gap + 2.0) + draw(st.floats(0, 2)) if mode == "altitude" else draw(st.floats(6, 20))
         x, y = starts[i]
-        vehicles.append(FleetVehicle((min(max(x + draw(st.floats(-5, 5)), 0), 120), min(max(y + draw(st.floats(-5, 5)), 0), 100)), altitude_m=alt,
+        start = (min(max(x + draw(st.floats(-5, 5)), 0), 120), min(max(y + draw(st.floats(-5, 5)), 0), 100))
+        vehicles.append(FleetVehicle(start, altitude_m=alt,
                                      speed_mps=draw(st.floats(3, 10)),
                                      vehicle=draw(st.sampled_from([ArduCopter(), PX4()])),
                                      takeoff_delay_s=draw(st.sampled_from([0.0, 0.0, 4.0]))))
@@ -169,7 +170,8 @@ def test_kernel_constraint_agrees_with_the_timeline_check():
     T = time_grid(tls, math.hypot(120, 100), 0.1)
     track0 = track_of(T, tls[0], other.vehicles[0].flight.trajectory)
     req = 40.0 + 0.5 * (tls[0].top_speed_mps + tls[1].top_speed_mps) * 0.1
-    enc = SeparatedLegEncoding(p1, ArduCopter(), constraint=Constraint(T, track0[None], np.array([req]), math.inf, tls[1]))
+    constraint = Constraint(T, track0[None], np.array([req]), math.inf, tls[1])
+    enc = SeparatedLegEncoding(p1, ArduCopter(), constraint=constraint)
     rng = np.random.default_rng(5)
     genes = enc.random(rng, 60)
     fit = enc.population_fitness(genes)

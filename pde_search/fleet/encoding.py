@@ -15,7 +15,6 @@ returned, so a re-plan is never worse than the warm start.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numba as nb

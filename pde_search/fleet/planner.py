@@ -159,7 +159,8 @@ class _Fleet:
                     raise InvalidParameter(
                         f"fleet.vehicles[{j}].start_xy",
                         f"vehicles[{j}] and vehicles[{i}] climb at the same time {dmin:.1f} m apart; they need "
-                        f"{r:.1f} m (min_separation_m {self.dec.min_separation_m:g} m plus {r - self.dec.min_separation_m:.1f} m "
+                        f"{r:.1f} m (min_separation_m {self.dec.min_separation_m:g} m plus "
+                        f"{r - self.dec.min_separation_m:.1f} m "
                         "for the sampling): move a start, or delay one take-off (takeoff_delay_s or "
                         "deconfliction.stagger_s)")
 
@@ -245,7 +246,8 @@ def plan_fleet(
         if solver.best_fitness < 0:
             raise InvalidParameter(
                 "fleet", f"vehicles[{i}] ({names[i]}) found no plan that keeps the deconfliction "
-                         f"({spec.deconfliction.mode}, min_separation_m {spec.deconfliction.min_separation_m:g} m) from "
+                         f"({spec.deconfliction.mode}, min_separation_m "
+                         f"{spec.deconfliction.min_separation_m:g} m) from "
                          "the other vehicles; separate the starts or altitude bands, or stagger the take-offs")
         flight = predict_flight(p, result.flight_plan, fleet.vehicles[i], vehicle_index=i)
         return result.genes, flight, solver.best_fitness, s

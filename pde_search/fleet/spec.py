@@ -118,7 +118,8 @@ class FleetSpec:
         """Raise InvalidParameter for the first invalid field (the problems of every vehicle
         included), and for altitude bands that are not distinct."""
         if not 1 <= len(self.vehicles) <= MAX_VEHICLES:
-            raise InvalidParameter("fleet.vehicles", f"must list 1 to {MAX_VEHICLES} vehicles, got {len(self.vehicles)}")
+            raise InvalidParameter("fleet.vehicles",
+                                   f"must list 1 to {MAX_VEHICLES} vehicles, got {len(self.vehicles)}")
         self.deconfliction.validate()
         if self.takeoff_s is not None:
             _number("fleet.takeoff_s", self.takeoff_s, 0.0, 7 * 24 * 3600.0)
