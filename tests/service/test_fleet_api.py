@@ -115,6 +115,19 @@ def test_fleet_plan_end_to_end(start_api, start_worker, sqlite_url, two_vehicles
     recorded = api.client.get(f"/plans/{plan_id}").json()["uploads"]
     assert sorted((u["vehicle"], u["result"]) for u in recorded) == [("alpha", "accepted"), ("bravo", "accepted")]
 
+    # a fleet the door cannot refuse but no plan can fly: the plan fails, saying why
+    r = api.client.post("/plans", json=fleet_request(
+        vehicles=[{"start": latlon(10, 10)}, {"start": latlon(70, 70), "takeoff_delay_s": 10}],
+        deconfliction={"min_separation_m": 300.0}))
+    assert r.status_code == 202, r.text
+    failed_id = r.json()["id"]
+    deadline = time.monotonic() + 60
+    while (view := api.client.get(f"/plans/{failed_id}").json())["status"] in ("queued", "running"):
+        assert time.monotonic() < deadline
+        time.sleep(0.1)
+    assert view["status"] == "failed" and "found no plan that keeps the deconfliction" in view["error"], view
+    assert api.client.get(f"/plans/{failed_id}.geojson").status_code == 409
+
 
 def plan_spec(api, plan_id, doc) -> dict:
     """The stored fleet spec, read back from the database the worker used."""
