@@ -315,3 +315,30 @@ def test_cli_plans_the_fleet_of_a_request(tmp_path, capsys):
     doc = json.loads(out.read_text())
     assert len(doc["plan"]["vehicles"]) == 2 and doc["plan"]["fleet"]["vehicles"] == 2
     assert "J=" in capsys.readouterr().err
+
+
+def test_fleet_document_and_vehicle_documents(mixed_plan):
+    from pde_search.fleet.geojson import fleet_geojson, vehicle_document
+    from pde_search.flight.mission import build_mission
+    from pde_search.presets import get_preset
+
+    import dataclasses
+
+    plan = dataclasses.replace(mixed_plan, frame=get_preset("experiment").frame)
+    doc = fleet_geojson(plan)
+    p = doc["plan"]
+    assert p["detection_probability"] == plan.detection_probability and len(p["vehicles"]) == 3
+    assert p["cumulative_detection"][-1] == pytest.approx(plan.detection_probability, abs=TOL)
+    kinds = [f["properties"]["kind"] for f in doc["features"]]
+    assert kinds.count("search_area") == 1 and kinds.count("path") == 3
+    assert kinds.count("look") == sum(len(v.looks) for v in plan.vehicles)
+    with pytest.raises(InvalidParameter, match="fleet plan of 3 vehicles"):
+        build_mission(doc)
+    for v in plan.vehicles:
+        vdoc = vehicle_document(doc, v.index)
+        assert vdoc["plan"]["name"] == v.name
+        assert abs(vdoc["plan"]["detection_probability"] - v.standalone) < TOL
+        assert len([f for f in vdoc["features"] if f["properties"]["kind"] == "waypoint"]) == len(v.flight.plan.legs) + 1
+        assert len(build_mission(vdoc, autopilot=v.vehicle.autopilot if v.vehicle.autopilot == "px4" else "ardupilot"))
+    with pytest.raises(InvalidParameter):
+        vehicle_document(doc, 3)
