@@ -21,6 +21,7 @@ from pde_search.fleet import Deconfliction, FleetSpec, FleetVehicle, check_fleet
 from pde_search.flight.flown import takeoff_to_first_leg_s
 from pde_search.flight.vehicle import vehicle_from_spec
 from pde_search.model.camera import Camera
+from pde_search.model.fitness import runs_per_look
 from pde_search.model.problem import outside_by
 
 from .errors import RequestInvalid, error
@@ -81,10 +82,12 @@ def with_fleet(job, req, settings):
     climb = takeoff_to_first_leg_s(job.vehicle, problem.altitude_m) if req.last_seen is not None else 0.0
     spec = FleetSpec(tuple(vehicles), Deconfliction(**fr.deconfliction.model_dump()),
                      max(problem.t_start_s - climb, 0.0))
+    problems = []
     try:
         check_fleet(problem, spec)
         for i in range(len(vehicles)):
             vp = vehicle_problem(problem, spec, i)
+            problems.append(vp)
             try:
                 check_sensor(vp)
             except RequestInvalid as exc:  # the vehicle's own camera or altitude
@@ -94,7 +97,8 @@ def with_fleet(job, req, settings):
         raise RequestInvalid([error(fleet_location(exc.field), exc.reason, "invalid_parameter")]) from None
     k = len(vehicles)
     passes = k * (1 + (fr.rounds if k > 1 else 0)) + (1 if fr.joint and k > 1 else 0)
-    check_budget(problem, job.population, (job.iterations + 1) * passes - 1, settings)
+    widest = max(problems, key=runs_per_look)  # the largest footprint costs the most per look
+    check_budget(widest, job.population, (job.iterations + 1) * passes - 1, settings)
     request = dict(job.request)
     request["fleet"] = fr.model_dump(mode="json")
     return dataclasses.replace(job, request=request, fleet={"spec": spec_to_dict(spec), "rounds": fr.rounds,

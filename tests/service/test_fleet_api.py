@@ -196,3 +196,13 @@ def test_the_documented_fleet_request_is_accepted(client):
     assert r.status_code == 202, r.text
     stored = client.get(f"/plans/{r.json()['id']}").json()["request"]["fleet"]
     assert [v["name"] for v in stored["vehicles"]] == ["north", "south"]
+
+
+def test_fleet_budget_counts_every_pass(client):
+    """Five passes (2 greedy, 2 ascent, 1 joint) exceed the default compute budget that one pass fits in."""
+    body = fleet_request(joint=True)
+    body["optimizer"] = {"population": 2000, "iterations": 7000, "seed": 1}  # one pass: 1e10 of 2e10
+    one = client.post("/plans", json={"scenario": "experiment", "optimizer": body["optimizer"]})
+    r = client.post("/plans", json=body)
+    assert one.status_code == 202, one.text
+    assert r.status_code == 422 and "compute budget" in r.text, r.text
