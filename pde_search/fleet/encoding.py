@@ -56,7 +56,7 @@ def _population_flown_j_sep(n_threads, genes, k_legs, dec, ap, params, n_looks, 
     for k in range(n_looks):
         t[k] = (k + 1.0) * dt
     budget = n_looks * dt
-    t[n_looks] = budget
+    t[n_looks] = budget + dec[10]  # the cut time: the budget and the braking time (legs.flown_route)
     cap = 2 * k_legs
     n_t = T.shape[0]
     n_tau = tau.shape[0]

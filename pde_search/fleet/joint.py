@@ -40,11 +40,11 @@ def _population_joint(n_threads, genes, offs, kl, decs, aps, params, n_looks, dt
     nx = mass_x.shape[0]
     ny = mass_y.shape[0]
     m = n_looks + 1
-    t = np.empty(m)
-    for k in range(n_looks):
-        t[k] = (k + 1.0) * dt
+    times = np.empty((n_threads, m))  # per thread: the photo times, then the vehicle's cut time
+    for q in range(n_threads):
+        for k in range(n_looks):
+            times[q, k] = (k + 1.0) * dt
     budget = n_looks * dt
-    t[n_looks] = budget
     cap = 2 * int(np.max(kl))
     total = n_v * n_looks
     n_t = T.shape[0]
@@ -77,9 +77,11 @@ def _population_joint(n_threads, genes, offs, kl, decs, aps, params, n_looks, dt
         ospd = poses[tid, 3]
         mx = mission[tid, 0]
         my = mission[tid, 1]
+        t = times[tid]
         for p in range(c * CHUNK, min((c + 1) * CHUNK, n_pop)):
             cnt = 0
             for v in range(n_v):
+                t[n_looks] = budget + decs[v, 10]  # the cut time: budget + braking (legs.flown_route)
                 g = genes[p, offs[v]:offs[v] + 5 * kl[v]]
                 n, dur = flown_route(g, kl[v], decs[v], aps[v], params[v], budget, t, wx, wy, speed, hold, yaw_mode,
                                      yaw_arg, yaw_rate, ox, oy, opsi, ospd, reached)
