@@ -182,7 +182,7 @@ def job_from_request(req) -> object:
         raise RequestErrors([(_field(e["loc"]), e["msg"]) for e in exc.errors]) from None
 
 
-def _plan_until_done_or_interrupted(problem, frame, args, **kw):
+def _plan_until_done_or_interrupted(problem, frame, args, run=None, **kw):
     """make_plan with Ctrl-C as a cancel: the optimiser stops at the end of the iteration in progress
     (a KeyboardInterrupt raised inside numba's compiled code would surface as a SystemError)."""
     from .optimizers import Cancelled
@@ -198,8 +198,10 @@ def _plan_until_done_or_interrupted(problem, frame, args, **kw):
     previous = signal.signal(signal.SIGINT, on_sigint) if threading.current_thread() is threading.main_thread() \
         else None
     try:
-        return make_plan(problem, frame, cancel=stop.is_set, threads=args.threads,
-                         callback=None if args.quiet else ProgressBar(), **kw)
+        callback = None if args.quiet else ProgressBar()
+        if run is not None:  # another planner (a fleet): run(cancel=..., callback=...)
+            return run(cancel=stop.is_set, callback=callback)
+        return make_plan(problem, frame, cancel=stop.is_set, threads=args.threads, callback=callback, **kw)
     except Cancelled:
         raise Interrupted() from None
     except SystemError as exc:  # numba's dispatcher wraps an exception raised while it ran
@@ -235,21 +237,36 @@ def _cmd_plan(args) -> int:
     from .geojson import plan_geojson
 
     after = None
-    if args.after:  # a sortie of a search: the earlier sorties' flown looks are its fixed prefix
-        from .search_cli import earlier_sorties, load_after
+    if getattr(job, "fleet", None) and args.after:
+        raise InvalidParameter("--after", "a fleet request cannot be a later sortie of a search yet: plan the "
+                                          "fleet without --after")
+    if getattr(job, "fleet", None):  # the request's fleet member (issue 12): the fleet planner
+        from .fleet import plan_fleet, spec_from_dict
+        from .fleet.geojson import fleet_geojson
 
-        fixed, earlier = earlier_sorties(load_after(args.after), job.frame)
-    plan = _plan_until_done_or_interrupted(job.problem, job.frame, args, algorithm=job.algorithm,
-                                           population=job.population, iterations=job.iterations, seed=job.seed,
-                                           vehicle=job.vehicle, fixed=fixed if args.after else None)
-    doc = plan_geojson(plan)
-    if args.after:
-        from .sortie_geojson import add_search
+        def run(cancel, callback):
+            return plan_fleet(job.problem, spec_from_dict(job.fleet["spec"]), frame=job.frame,
+                              population=job.population, iterations=job.iterations, seed=job.seed,
+                              rounds=int(job.fleet.get("rounds", 1)), joint=bool(job.fleet.get("joint", False)),
+                              callback=callback, cancel=cancel, threads=args.threads)
 
-        add_search(doc, plan, sortie=len(earlier) + 1, earlier=earlier)
-        s = doc["plan"]["search"]
-        after = (f"; sortie {s['sortie']}: conditional J={s['conditional_detection_probability']:.6f}, "
-                 f"P(success)={s['cumulative_detection_probability']:.6f}")
+        doc = fleet_geojson(_plan_until_done_or_interrupted(job.problem, job.frame, args, run=run))
+    else:
+        if args.after:  # a sortie of a search: the earlier sorties' flown looks are its fixed prefix
+            from .search_cli import earlier_sorties, load_after
+
+            fixed, earlier = earlier_sorties(load_after(args.after), job.frame)
+        plan = _plan_until_done_or_interrupted(job.problem, job.frame, args, algorithm=job.algorithm,
+                                               population=job.population, iterations=job.iterations, seed=job.seed,
+                                               vehicle=job.vehicle, fixed=fixed if args.after else None)
+        doc = plan_geojson(plan)
+        if args.after:
+            from .sortie_geojson import add_search
+
+            add_search(doc, plan, sortie=len(earlier) + 1, earlier=earlier)
+            s = doc["plan"]["search"]
+            after = (f"; sortie {s['sortie']}: conditional J={s['conditional_detection_probability']:.6f}, "
+                     f"P(success)={s['cumulative_detection_probability']:.6f}")
     _write_out(args.out, json.dumps(doc, indent=None if args.compact else 1) + "\n")
     print(summary_line(label, doc) + (after or "") + f" -> {args.out}", file=sys.stderr)
     return 0

@@ -109,9 +109,11 @@ class Worker:
             plan = make_plan(preset.problem(cell_m=4.0), preset.frame, algorithm=algorithm, population=4,
                              iterations=1, seed=0, threads=self.threads)
         from pde_search.model.posterior import posterior_heat_map, sortie_outlook
+        from worker.fleet import warm_up_fleet
 
         sortie_outlook(plan.problem, plan.flight.looks, plan.flight.looks)  # a search's kernels (numba cache)
         posterior_heat_map(plan.problem, plan.flight.looks)
+        warm_up_fleet(self.threads)  # the fleet planner's kernels (issue 12)
         log.info("worker %s: planner ready in %.2f s", self.id, time.perf_counter() - t0)
 
     def run(self) -> int:
@@ -218,14 +220,21 @@ class Worker:
                 problem = Problem.from_dict(job.problem)
                 frame = LocalFrame.from_dict(job.frame)
                 vehicle = vehicle_from_spec(**((job.spec or {}).get("vehicle") or {}))
-                search = (job.spec or {}).get("search")  # a sortie of a search: its earlier sorties' flown looks
-                fixed = Looks.from_dict(job.spec["fixed"]) if search else None
-                plan = make_plan(problem, frame, algorithm=job.algorithm, population=job.population,
-                                 iterations=job.iterations, seed=job.seed, vehicle=vehicle, fixed=fixed,
-                                 callback=callback, cancel=cancel, threads=self.threads)
-                doc = plan_geojson(plan)
-                if search:
-                    add_search(doc, plan, sortie=search["sortie"], earlier=search["earlier"])
+                if (job.spec or {}).get("fleet"):  # several vehicles (issue 12)
+                    from worker.fleet import fleet_document
+
+                    doc = fleet_document(problem, frame, job.spec["fleet"], population=job.population,
+                                         iterations=job.iterations, seed=job.seed, callback=callback, cancel=cancel,
+                                         threads=self.threads)
+                else:
+                    search = (job.spec or {}).get("search")  # a sortie of a search: its earlier sorties' flown looks
+                    fixed = Looks.from_dict(job.spec["fixed"]) if search else None
+                    plan = make_plan(problem, frame, algorithm=job.algorithm, population=job.population,
+                                     iterations=job.iterations, seed=job.seed, vehicle=vehicle, fixed=fixed,
+                                     callback=callback, cancel=cancel, threads=self.threads)
+                    doc = plan_geojson(plan)
+                    if search:
+                        add_search(doc, plan, sortie=search["sortie"], earlier=search["earlier"])
                 text = json.dumps(doc, allow_nan=False, separators=(",", ":"))
             except Cancelled:
                 return self._stopped(run)
