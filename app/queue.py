@@ -73,6 +73,11 @@ def claim(Session: sessionmaker[Session], worker_id: str, lease_s: float) -> Cla
         if row is None:
             db.rollback()
             return None
+        # the write lock is ours now: time the start from here, since `now` was taken before waiting for it (on a
+        # busy SQLite file, long enough for a plan created meanwhile to look started before it was created)
+        now = utcnow()
+        db.execute(update(plans).where(plans.c.id == row.id)
+                   .values(started_at=now, updated_at=now, lease_expires_at=_lease(now, lease_s)))
         db.execute(insert(attempts_t).values(plan_id=row.id, attempt=row.attempts, worker=worker_id, started_at=now,
                                              outcome="running"))
         db.commit()
