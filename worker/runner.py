@@ -40,6 +40,23 @@ class _Run:
         self.last_renew = time.monotonic()
 
 
+def warm_up_planner(threads: int) -> None:
+    """Run every kind of plan a worker runs once, tiny: numba loads the kernels from its on-disk
+    cache, or compiles them into it (a fresh checkout: a minute or two)."""
+    from pde_search.model.posterior import posterior_heat_map, sortie_outlook
+    from pde_search.planner import make_plan
+    from pde_search.presets import get_preset
+    from worker.fleet import warm_up_fleet
+
+    preset = get_preset("experiment")
+    for algorithm in ("flyable_pde", "pde"):  # the default and the paper's kernels (and the flight model)
+        plan = make_plan(preset.problem(cell_m=4.0), preset.frame, algorithm=algorithm, population=4,
+                         iterations=1, seed=0, threads=threads)
+    sortie_outlook(plan.problem, plan.flight.looks, plan.flight.looks)  # a search's kernels
+    posterior_heat_map(plan.problem, plan.flight.looks)
+    warm_up_fleet(threads)  # the fleet planner's kernels
+
+
 class Worker:
     def __init__(self, settings: Settings, *, parent_pid: int | None = None, worker_id: str | None = None):
         self.settings = settings
@@ -100,20 +117,8 @@ class Worker:
     def warm_up(self) -> None:
         """Load (or, in a fresh checkout, compile) the planner's numba code before claiming any plan,
         so that no lease is held while compiling."""
-        from pde_search.planner import make_plan
-        from pde_search.presets import get_preset
-
         t0 = time.perf_counter()
-        preset = get_preset("experiment")
-        for algorithm in ("flyable_pde", "pde"):  # the default and the paper's kernels (and the flight model)
-            plan = make_plan(preset.problem(cell_m=4.0), preset.frame, algorithm=algorithm, population=4,
-                             iterations=1, seed=0, threads=self.threads)
-        from pde_search.model.posterior import posterior_heat_map, sortie_outlook
-        from worker.fleet import warm_up_fleet
-
-        sortie_outlook(plan.problem, plan.flight.looks, plan.flight.looks)  # a search's kernels (numba cache)
-        posterior_heat_map(plan.problem, plan.flight.looks)
-        warm_up_fleet(self.threads)  # the fleet planner's kernels (issue 12)
+        warm_up_planner(self.threads)
         log.info("worker %s: planner ready in %.2f s", self.id, time.perf_counter() - t0)
 
     def run(self) -> int:

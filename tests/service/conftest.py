@@ -123,6 +123,16 @@ class Proc:
         self._log.close()
 
 
+@pytest.fixture(scope="session", autouse=True)
+def planner_kernels_cached():
+    """The planner's numba kernels compiled once in this process, into numba's on-disk cache, before any test
+    starts a worker: in a fresh checkout each worker would otherwise compile them itself (a minute or two)
+    while the test waits for it under a timeout."""
+    from worker.runner import warm_up_planner
+
+    warm_up_planner(1)
+
+
 @pytest.fixture
 def spawn(tmp_path):
     """Start subprocesses that are stopped at the end of the test (even when it fails)."""

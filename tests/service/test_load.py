@@ -72,6 +72,7 @@ async def _load(base: str, plan_id: str) -> dict:
                 await probe()
                 await asyncio.sleep(0.1)
 
+        await h.get("/healthz")  # the monitor's connection is open before the burst, as a monitoring client's is
         poller = asyncio.create_task(poll())
         await asyncio.gather(*(one(m, p) for m, p in jobs))
         done.set()
