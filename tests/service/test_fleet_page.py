@@ -14,10 +14,10 @@ from mavsdk.plugins.mission_raw_server import MissionRawServerResult
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the MAVLink peers
 from mavsdk_peer import MavsdkAutopilot  # noqa: E402
 
-from .conftest import clean_env, free_port, wait_for  # noqa: E402
+from .conftest import clean_env  # noqa: E402
 from .test_fleet_api import fleet_request  # noqa: E402
-from .test_page import TOKEN, VIEWPORT, Requests, browser  # noqa: E402,F401
-from .test_serve import pde_search_command  # noqa: E402
+from .test_page import TOKEN, browser, signed_in_page  # noqa: E402,F401
+from .test_serve import serve_healthy  # noqa: E402
 
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
@@ -32,22 +32,9 @@ def peers():
 
 @pytest.fixture
 def server(spawn, peers):
-    port = free_port()
     env = clean_env(PDE_API_TOKEN=TOKEN, PDE_VEHICLES=f"one={peers[0].url}; two={peers[1].url}",
                     PDE_HEARTBEAT_S="1", PDE_PLANNER_THREADS="1")
-    proc = spawn(pde_search_command() + ["serve", "--port", str(port)], env, "serve")
-    url = f"http://127.0.0.1:{port}"
-
-    def healthy():
-        if not proc.alive():
-            pytest.fail(f"pde-search serve exited:\n{proc.output()}")
-        try:
-            return httpx.get(url + "/healthz", timeout=5).status_code == 200
-        except httpx.TransportError:
-            return False
-
-    wait_for(healthy, 120, 0.2, "pde-search serve to be healthy")
-    return url
+    return serve_healthy(spawn, env, timeout=120)[1]
 
 
 def test_fleet_plan_on_the_page(browser, server, peers):  # noqa: F811
@@ -59,16 +46,7 @@ def test_fleet_plan_on_the_page(browser, server, peers):  # noqa: F811
         assert time.monotonic() < deadline
         time.sleep(0.2)
 
-    context = browser.new_context(viewport=VIEWPORT, accept_downloads=True)
-    page = context.new_page()
-    requests = Requests(page, server)
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(server + "/")
-    page.wait_for_selector("#token-dialog[open]")
-    page.fill("#token-input", TOKEN)
-    page.click("#token-save")
-    page.wait_for_function("() => window.pde && window.pde.ready")
+    page, requests, errors = signed_in_page(browser, server, accept_downloads=True)
     page.click(".tab[data-tab=plans]")
     page.click(f"#plan-list li[data-id='{plan_id}']")
     page.wait_for_selector("#fleet-note:not([hidden])")

@@ -10,8 +10,8 @@ import time
 import httpx
 import pytest
 
-from .conftest import clean_env, free_port, wait_for
-from .test_serve import pde_search_command
+from .conftest import clean_env, wait_for
+from .test_serve import serve_healthy
 
 # cheap (the paper's PDE, no seeding, a few evaluations): the API is under test, not the planner
 TINY_PLAN = {"scenario": "experiment", "optimizer": {"algorithm": "pde", "population": 8, "iterations": 1, "seed": 1}}
@@ -23,19 +23,7 @@ def serve(request, spawn, tmp_path):
     env = clean_env(PDE_HEARTBEAT_S="1", PDE_LOG_LEVEL="warning")
     if request.param == "postgresql":
         env["DATABASE_URL"] = request.getfixturevalue("pg_url")
-    port = free_port()
-    proc = spawn(pde_search_command() + ["serve", "--port", str(port)], env, "serve")
-    base = f"http://127.0.0.1:{port}"
-
-    def healthy():
-        if not proc.alive():
-            pytest.fail(f"pde-search serve exited:\n{proc.output()}")
-        try:
-            return httpx.get(base + "/healthz", timeout=5).status_code == 200
-        except httpx.TransportError:
-            return False
-
-    wait_for(healthy, 90, 0.2, "pde-search serve to be healthy")
+    proc, base = serve_healthy(spawn, env, timeout=90)
     yield base, proc
 
 

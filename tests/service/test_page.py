@@ -29,8 +29,8 @@ from mavsdk_peer import MavsdkAutopilot, assert_same_items, mavsdk_ground_statio
 from pde_search.flight.export import FILE_FRAME  # noqa: E402
 from pde_search.flight.mission import build_mission  # noqa: E402
 
-from .conftest import clean_env, free_port, wait_for  # noqa: E402
-from .test_serve import pde_search_command  # noqa: E402
+from .conftest import clean_env  # noqa: E402
+from .test_serve import serve_healthy  # noqa: E402
 
 CHROMIUM = os.environ.get("PDE_TEST_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -76,22 +76,9 @@ def vehicle():
 @pytest.fixture
 def server(spawn, tmp_path, vehicle):
     """``pde-search serve`` with a token and one vehicle; returns its base URL."""
-    port = free_port()
     env = clean_env(PDE_API_TOKEN=TOKEN, PDE_VEHICLES=f"sitl={vehicle.url}", PDE_PROGRESS_INTERVAL_S="0.2",
                     PDE_HEARTBEAT_S="1", PDE_PLANNER_THREADS="1")
-    proc = spawn(pde_search_command() + ["serve", "--port", str(port)], env, "serve")
-    url = f"http://127.0.0.1:{port}"
-
-    def healthy():
-        if not proc.alive():
-            pytest.fail(f"pde-search serve exited:\n{proc.output()}")
-        try:
-            return httpx.get(url + "/healthz", timeout=5).status_code == 200
-        except httpx.TransportError:
-            return False
-
-    wait_for(healthy, 60, 0.2, "pde-search serve to be healthy")
-    return url
+    return serve_healthy(spawn, env)[1]
 
 
 class Requests:
@@ -159,24 +146,28 @@ def place_search(page):
     assert count(page, "path.form-area") == 1 and count(page, "path.form-lkp") == 1
 
 
+def signed_in_page(browser, server: str, **context):
+    """A new page on the server's map page, the token typed once into the dialog it asks with; returns
+    (page, the requests it sends elsewhere, the page's script errors)."""
+    page = browser.new_context(viewport=VIEWPORT, **context).new_page()
+    requests = Requests(page, server)
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(server + "/")
+    page.wait_for_selector("#token-dialog[open]")  # the server has a token: the page asks for it once
+    page.fill("#token-input", TOKEN)
+    page.click("#token-save")
+    page.wait_for_function("() => window.pde && window.pde.ready")
+    return page, requests, errors
+
+
 def fill(page, **fields):
     for path, value in fields.items():
         page.fill(f"[data-path='{path.replace('__', '.')}']", str(value))
 
 
 def test_plan_on_the_map_in_a_real_browser(browser, server, vehicle, tmp_path):
-    context = browser.new_context(viewport=VIEWPORT, accept_downloads=True)
-    page = context.new_page()
-    requests = Requests(page, server)
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-
-    page.goto(server + "/")
-    # the server has a token: the page asks for it once
-    page.wait_for_selector("#token-dialog[open]")
-    page.fill("#token-input", TOKEN)
-    page.click("#token-save")
-    page.wait_for_function("() => window.pde && window.pde.ready")
+    page, requests, errors = signed_in_page(browser, server, accept_downloads=True)
     assert page.evaluate("localStorage.getItem('pde-search-token')") == TOKEN
     assert page.input_value("[data-path='optimizer.algorithm']") == "flyable_pde"
 
@@ -268,7 +259,7 @@ def test_plan_on_the_map_in_a_real_browser(browser, server, vehicle, tmp_path):
 
     assert errors == []
     assert requests.foreign == [], f"the page requested other hosts: {requests.foreign}"
-    context.close()
+    page.context.close()
 
 
 def test_api_docs_load_offline(browser, server):

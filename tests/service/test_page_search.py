@@ -12,19 +12,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the log writers
 from log_writers import write_gpx  # noqa: E402
 
-from .test_page import TOKEN, VIEWPORT, Requests, browser, count, fill, painted_pixels, place_search, server, vehicle  # noqa: E402,F401
+from .test_page import (TOKEN, browser, count, fill, painted_pixels, place_search, server,  # noqa: E402,F401
+                        signed_in_page, vehicle)
 
 
 def test_a_search_of_two_sorties_in_a_real_browser(browser, server, tmp_path):  # noqa: F811
-    page = browser.new_context(viewport=VIEWPORT).new_page()
-    requests = Requests(page, server)
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(server + "/")
-    page.wait_for_selector("#token-dialog[open]")
-    page.fill("#token-input", TOKEN)
-    page.click("#token-save")
-    page.wait_for_function("() => window.pde && window.pde.ready")
+    page, requests, errors = signed_in_page(browser, server)
 
     place_search(page)
     fill(page, uav__altitude_m=10, looks=20, optimizer__population=30, optimizer__iterations=5, optimizer__seed=2,

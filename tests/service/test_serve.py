@@ -26,22 +26,28 @@ def pde_search_command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "pde_search.cli"]
 
 
-def start_serve(spawn, *args: str):
+def serve_healthy(spawn, env: dict, *args: str, timeout: float = 60):
+    """A real ``pde-search serve`` on a free loopback port, once /healthz says 200 (API + worker):
+    (process, base URL)."""
     port = free_port()
-    proc = spawn(pde_search_command() + ["serve", "--port", str(port), *args], clean_env(), "serve")
+    proc = spawn(pde_search_command() + ["serve", "--port", str(port), *args], env, "serve")
     url = f"http://127.0.0.1:{port}"
-    client = httpx.Client(base_url=url, timeout=30)
 
     def healthy():
         if not proc.alive():
             pytest.fail(f"pde-search serve exited:\n{proc.output()}")
         try:
-            return client.get("/healthz").status_code == 200
+            return httpx.get(url + "/healthz", timeout=5).status_code == 200
         except httpx.TransportError:
             return False
 
-    wait_for(healthy, 60, 0.2, "pde-search serve to be healthy (API + worker)")
-    return proc, url, client
+    wait_for(healthy, timeout, 0.2, "pde-search serve to be healthy (API + worker)")
+    return proc, url
+
+
+def start_serve(spawn, *args: str):
+    proc, url = serve_healthy(spawn, clean_env(), *args)
+    return proc, url, httpx.Client(base_url=url, timeout=30)
 
 
 def worker_pids(client) -> set[int]:
