@@ -23,29 +23,9 @@ from . import dbfaults
 from .bodycheck import replaying
 from .db import DatabaseBusy
 from .dbguard import DatabaseFault
-from . import search_schemas
-from .schemas import CUSTOM_TAG, PRESET_TAG
-
-#: the union tags FastAPI puts into error locations (plan and search requests), stripped from them
-REQUEST_TAGS = (PRESET_TAG, CUSTOM_TAG, search_schemas.PRESET_TAG, search_schemas.CUSTOM_TAG)
+from .request_errors import REQUEST_TAGS, RequestInvalid, error, strip_tag  # noqa: F401 (re-exported)
 
 log = logging.getLogger(__name__)
-
-
-class RequestInvalid(Exception):
-    """A request that parsed but cannot be planned; ``errors`` are FastAPI-style entries."""
-
-    def __init__(self, errors: list[dict]):
-        super().__init__("; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in errors))
-        self.errors = errors
-
-
-def error(loc: tuple | list, msg: str, type_: str = "value_error", input_: Any = None) -> dict:
-    e = {"type": type_, "loc": list(loc), "msg": msg}
-    if input_ is not None:
-        e["input"] = input_
-    return e
-
 
 #: how deep an echoed ``input`` is copied into an error entry (deeper parts are elided)
 _ECHO_DEPTH = 8
@@ -77,12 +57,6 @@ def _json_safe(v: Any, depth: int = 0) -> Any:
     return _text(str(v))
 
 
-def _strip_tag(loc) -> list:
-    loc = list(loc)
-    if len(loc) >= 2 and loc[0] == "body" and loc[1] in REQUEST_TAGS:
-        del loc[1]
-    return loc
-
 
 def _unprocessable(errors: list[dict]) -> JSONResponse:
     return JSONResponse(status_code=422, content={"detail": _json_safe(errors)})
@@ -97,7 +71,7 @@ async def request_validation_handler(request: Request, exc: RequestValidationErr
     errors = []
     for e in exc.errors():
         e = {k: v for k, v in dict(e).items() if k != "url"}
-        e["loc"] = _strip_tag(e.get("loc", ()))
+        e["loc"] = strip_tag(e.get("loc", ()))
         if e["loc"] == ["body"] and e.get("type") == "model_attributes_type" and not _is_json(
                 request.headers.get("content-type")):
             # the body was not parsed as JSON at all (curl -d without -H 'Content-Type: application/json')

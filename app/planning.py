@@ -24,7 +24,7 @@ from pde_search.geo import LocalFrame, check_one_side_of_the_antimeridian
 from pde_search.presets import get_preset
 from pde_search.model.problem import MAX_START_S, Problem, outside_by
 
-from .errors import RequestInvalid, error
+from .request_errors import RequestInvalid, error
 from .schemas import CustomPlanRequest, PresetPlanRequest
 from .settings import Settings
 

@@ -27,7 +27,7 @@ from pde_search.model.problem import Problem
 from pde_search.sortie_geojson import predicted_looks, predicted_track
 
 from . import planning
-from .errors import RequestInvalid, error
+from .request_errors import RequestInvalid, error
 from .planning import JobSpec
 from .schemas import CustomPlanRequest, PresetPlanRequest
 from .search_schemas import CustomSearchRequest, PresetSearchRequest, SortieRequest

@@ -166,7 +166,7 @@ def job_from_request(req) -> object:
     that is the server's policy, PDE_COMPUTE_BUDGET). Raises :class:`RequestErrors` naming the fields."""
     from pydantic import TypeAdapter, ValidationError  # the service's schema, imported only when needed
 
-    from app.errors import RequestInvalid, _strip_tag
+    from app.request_errors import RequestInvalid, strip_tag
     from app.planning import build_job
     from app.schemas import PlanRequest
     from app.settings import Settings
@@ -174,7 +174,7 @@ def job_from_request(req) -> object:
     try:
         body = TypeAdapter(PlanRequest).validate_python(req)
     except ValidationError as exc:
-        raise RequestErrors([(_field(_strip_tag(("body",) + tuple(e["loc"]))), e["msg"]) for e in exc.errors()]) \
+        raise RequestErrors([(_field(strip_tag(("body",) + tuple(e["loc"]))), e["msg"]) for e in exc.errors()]) \
             from None
     try:
         return build_job(body, Settings.model_construct(compute_budget=math.inf, iteration_budget=math.inf))

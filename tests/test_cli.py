@@ -177,6 +177,19 @@ def test_help_and_scenarios_start_without_numba_or_pyproj():
     assert out.stdout.strip() == "[]"
 
 
+def test_plan_starts_without_the_web_stack(tmp_path):
+    """A plan on the command line validates with the service's schema but imports neither FastAPI
+    nor SQLAlchemy (~0.5 s of start-up it does not need, issue 8)."""
+    out = tmp_path / "plan.geojson"
+    code = ("import sys\n"
+            "from pde_search import cli\n"
+            f"cli.main(['plan', '--scenario', '1', '--algorithm', 'pde', '--population', '4', '--iterations', '0', "
+            f"'--out', {str(out)!r}, '--quiet'])\n"
+            "print(sorted(m for m in ('fastapi', 'sqlalchemy', 'starlette', 'uvicorn') if m in sys.modules))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip() == "[]" and json.loads(out.read_text())["plan"]["evaluations"] >= 4
+
+
 def test_cli_lists_every_registered_algorithm():
     from pde_search.cli import ALGORITHM_NAMES
     from pde_search.optimizers import ALGORITHMS
