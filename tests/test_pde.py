@@ -81,10 +81,13 @@ def test_optimisation_beats_the_initial_population(experiment):
 
 @pytest.mark.parametrize("force_one_gene", [False, True])
 @pytest.mark.parametrize("shape", [(40, 24), (260, 800)])  # the second: blocks on all threads
-def test_fused_trial_is_the_numpy_expression_bit_for_bit(force_one_gene, shape):
+@pytest.mark.parametrize("active", [None, 10])
+def test_fused_trial_is_the_numpy_expression_bit_for_bit(force_one_gene, shape, active):
     """rand1_bin_trial's kernel reproduces where(take, U_r1 + F (U_r2 - U_r3), U), clipped, from the
     same random numbers in the same order, and leaves the generator where numpy's draws would
-    (including PCG64's buffered 32-bit half, which integers() uses for small ranges)."""
+    (including PCG64's buffered 32-bit half, which integers() uses for small ranges). With
+    ``genes=active`` only the first ``active`` genes evolve (the expression on them) and the others
+    are copied, drawing no numbers."""
     from pde_search.optimizers.pde import PARALLEL_TRIAL_GENES, distinct_partners, rand1_bin_trial
 
     pop = np.random.default_rng(1).uniform(-5, 20, size=shape)
@@ -94,17 +97,37 @@ def test_fused_trial_is_the_numpy_expression_bit_for_bit(force_one_gene, shape):
         assert numba.get_num_threads() > 1  # the parallel path runs
     rng = np.random.default_rng(3)
     n, d = pop.shape
+    full, lower_all, upper_all = pop, lower, upper
+    if active is not None:
+        d = active
+        pop, lower, upper = pop[:, :d], lower[:d], upper[:d]
     r = distinct_partners(rng, n)
     f = rng.uniform(0.1, 0.4, size=(n, d))
     mutant = pop[r[:, 0]] + f * (pop[r[:, 1]] - pop[r[:, 2]])
     take = rng.random((n, d)) <= 0.9
     if force_one_gene:
         take[np.arange(n), rng.integers(0, d, size=n)] = True
-    expected = np.clip(np.where(take, mutant, pop), lower, upper)
+    expected = np.concatenate([np.clip(np.where(take, mutant, pop), lower, upper), full[:, d:]], axis=1)
     mine = np.random.default_rng(3)
-    got = rand1_bin_trial(mine, pop, (0.1, 0.4), 0.9, force_one_gene, lower=lower, upper=upper,
-                          out=np.full(shape, np.nan))
+    got = rand1_bin_trial(mine, full, (0.1, 0.4), 0.9, force_one_gene, lower=lower_all, upper=upper_all,
+                          out=np.full(shape, np.nan), genes=active)
     assert got.tobytes() == expected.tobytes()
-    assert not np.array_equal(got, np.clip(pop, lower, upper))  # some genes did change
+    assert not np.array_equal(got[:, :d], np.clip(pop, lower, upper))  # some genes did change
     assert mine.integers(0, 500, size=5).tolist() == rng.integers(0, 500, size=5).tolist()
     assert mine.random(3).tobytes() == rng.random(3).tobytes()
+
+
+def test_pde_evolves_only_the_genes_that_can_change_j():
+    """Looks the drift takes out of the map's reach cannot change J: PDE leaves their genes as drawn
+    (no random numbers spent on them, issue 8) and evolves the others."""
+    problem = get_preset("6").problem().with_(looks=700)
+    solver = PolarDE(problem, population=12, iterations=3, seed=4)
+    reach = solver.evaluator.n_reachable
+    assert 0 < reach < 700 and solver.encoding.active_genes == 2 * reach
+    solver.init_population()
+    initial = solver.genes.copy()
+    for _ in range(3):
+        solver.step()
+    assert np.array_equal(solver.genes[:, 2 * reach:], initial[:, 2 * reach:])
+    assert not np.array_equal(solver.genes[:, :2 * reach], initial[:, :2 * reach])
+    assert np.array_equal(solver.fitness, solver.evaluator.population_fitness(solver.genes))

@@ -43,6 +43,12 @@ class Encoding:
     upper: np.ndarray
     evaluator: FastEvaluator
 
+    @property
+    def active_genes(self) -> int:
+        """How many leading genes can change J (all, unless the encoding knows better); an
+        optimiser may leave the others as they are."""
+        return int(self.lower.size)
+
     def random(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """(n, D) genes drawn uniformly within the bounds."""
         return rng.uniform(self.lower, self.upper, size=(n, self.lower.size))
@@ -64,6 +70,12 @@ class PolarEncoding(Encoding):
 
     def random(self, rng: np.random.Generator, n: int) -> np.ndarray:
         return uniform_genes(self.problem, rng, n)
+
+    @property
+    def active_genes(self) -> int:
+        """The genes of the looks the drift leaves within reach of the map
+        (:func:`pde_search.model.fitness.reachable_looks`): the later looks' genes cannot change J."""
+        return 2 * int(self.evaluator.n_reachable)
 
     def population_fitness(self, genes: np.ndarray) -> np.ndarray:
         return self.evaluator.population_fitness(genes)

@@ -24,14 +24,15 @@ def distinct_partners(rng: np.random.Generator, n: int, k: int = 3) -> np.ndarra
 
 
 @nb.njit(cache=True, nogil=True)
-def _trial_rows(i0, i1, pop, r, gen_f, gen_cr, f_low, f_span, crossover, j_rand, lower, upper, clip, out):
-    """Rows i0..i1-1 of where(take, pop[r0] + F (pop[r1] - pop[r2]), pop), clipped: F = f_low +
-    f_span u_f, take = u_cr <= crossover or the gene j_rand[i] (-1: none). gen_f and gen_cr are
-    positioned at the draws of u_f[i0, 0] and u_cr[i0, 0] of the serial stream and draw as
-    ``rng.random((n, d))`` would, gene after gene; the numpy expression's operations in the same
-    order, so every number is the same bit for bit."""
-    d = pop.shape[1]
+def _trial_rows(i0, i1, pop, r, gen_f, gen_cr, f_low, f_span, crossover, j_rand, lower, upper, clip, d, out):
+    """Rows i0..i1-1 of where(take, pop[r0] + F (pop[r1] - pop[r2]), pop), clipped, on the first d
+    genes (the others copied from pop): F = f_low + f_span u_f, take = u_cr <= crossover or the
+    gene j_rand[i] (-1: none). gen_f and gen_cr are positioned at the draws of u_f[i0, 0] and
+    u_cr[i0, 0] of the serial stream and draw as ``rng.random((n, d))`` would, gene after gene;
+    the numpy expression's operations in the same order, so every number is the same bit for bit."""
     for i in range(i0, i1):
+        for g in range(d, pop.shape[1]):
+            out[i, g] = pop[i, g]
         a = r[i, 0]
         b = r[i, 1]
         c = r[i, 2]
@@ -63,7 +64,8 @@ def _pcg64_at(state: dict, draws: int) -> np.random.Generator:
 
 def rand1_bin_trial(rng: np.random.Generator, pop: np.ndarray, f_range: tuple[float, float], crossover: float,
                     force_one_gene: bool = False, lower: np.ndarray | None = None,
-                    upper: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
+                    upper: np.ndarray | None = None, out: np.ndarray | None = None,
+                    genes: int | None = None) -> np.ndarray:
     """DE/rand/1/bin trial vectors for every row of ``pop`` (clipped to [lower, upper] when given).
 
     mutant = U_r1 + F (U_r2 - U_r3), F per gene from U[f_range]; each gene is taken from
@@ -75,24 +77,29 @@ def rand1_bin_trial(rng: np.random.Generator, pop: np.ndarray, f_range: tuple[fl
     where they are used (:func:`_trial_rows`; PCG64 generators advanced to each block's part
     of the stream, one block per planner thread for a large population) instead of
     materialising 2 n d numbers: for 1,500 looks x 500 individuals, 17 -> ~5 ms per iteration.
-    ``out``: a (n, d) float64 buffer to write into (reused between iterations).
+    ``out``: a (n, d) float64 buffer to write into (reused between iterations). ``genes``: only the
+    first ``genes`` genes evolve (those that can change J), the rest are copied from ``pop`` and
+    draw no numbers; the result is then the above on ``pop[:, :genes]``.
     """
-    n, d = pop.shape
+    n, d_all = pop.shape
+    d = d_all if genes is None else max(0, min(int(genes), d_all))
     pop = np.ascontiguousarray(pop, dtype=np.float64)
     r = distinct_partners(rng, n)
     f_low, f_span = float(f_range[0]), float(f_range[1]) - float(f_range[0])
     clip = lower is not None
-    bounds = (np.ascontiguousarray(lower, dtype=np.float64), np.ascontiguousarray(upper, dtype=np.float64)) if clip \
-        else (np.zeros(d), np.zeros(d))
-    out = np.empty((n, d)) if out is None else out
+    bounds = (np.ascontiguousarray(lower[:d], dtype=np.float64), np.ascontiguousarray(upper[:d], dtype=np.float64)) \
+        if clip else (np.zeros(d), np.zeros(d))
+    out = np.empty((n, d_all)) if out is None else out
     bg = rng.bit_generator
     if type(bg) is not np.random.PCG64:  # no advance(): the numpy expression itself
         f = rng.uniform(f_range[0], f_range[1], size=(n, d))
         take = rng.random((n, d)) <= crossover
         if force_one_gene:
             take[np.arange(n), rng.integers(0, d, size=n)] = True
-        trial = np.where(take, pop[r[:, 0]] + f * (pop[r[:, 1]] - pop[r[:, 2]]), pop)
-        out[:] = np.clip(trial, *bounds) if clip else trial
+        head = pop[:, :d]
+        trial = np.where(take, head[r[:, 0]] + f * (head[r[:, 1]] - head[r[:, 2]]), head)
+        out[:, :d] = np.clip(trial, *bounds) if clip else trial
+        out[:, d:] = pop[:, d:]
         return out
     state = bg.state
     parts = min(nb.get_num_threads(), n, 8) if n * d >= PARALLEL_TRIAL_GENES else 1
@@ -104,7 +111,7 @@ def rand1_bin_trial(rng: np.random.Generator, pop: np.ndarray, f_range: tuple[fl
     after["has_uint32"], after["uinteger"] = state["has_uint32"], state["uinteger"]
     bg.state = after
     j_rand = rng.integers(0, d, size=n) if force_one_gene else np.full(n, -1, np.int64)
-    args = (pop, r, f_low, f_span, float(crossover), j_rand, *bounds, clip, out)
+    args = (pop, r, f_low, f_span, float(crossover), j_rand, *bounds, clip, d, out)
 
     def block(t):
         _trial_rows(rows[t], rows[t + 1], args[0], args[1], gens[t][0], gens[t][1], *args[2:])
@@ -146,7 +153,7 @@ class PolarDE(Optimizer):
         if getattr(self, "_trial", None) is None or self._trial.shape != self.genes.shape:
             self._trial = np.empty_like(self.genes)  # reused: the trial is only read until selection
         trial = rand1_bin_trial(self.rng, self.genes, self.f_range, self.crossover, lower=self.lower, upper=self.upper,
-                                out=self._trial)
+                                out=self._trial, genes=self.encoding.active_genes)
         trial_fitness = self.evaluate(trial)
         better = trial_fitness > self.fitness
         self.genes[better] = trial[better]
