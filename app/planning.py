@@ -11,6 +11,7 @@ import math
 import re
 import secrets
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 from datetime import datetime, timezone
 
 from pde_search import optimizers
@@ -26,7 +27,9 @@ from pde_search.model.problem import MAX_START_S, Problem, outside_by
 
 from .request_errors import RequestInvalid, error
 from .schemas import CustomPlanRequest, PresetPlanRequest
-from .settings import Settings
+
+if TYPE_CHECKING:  # the service's settings; the CLI passes Budgets (pydantic-settings not imported)
+    from .settings import Settings
 
 #: core field -> request path (custom requests)
 CUSTOM_FIELDS = {
@@ -151,7 +154,16 @@ def effective_budget(algorithm: str, population: int, iterations: int) -> tuple[
     return PATTERN_CANDIDATES, 0
 
 
-def check_budget(problem: Problem, population: int, iterations: int, settings: Settings) -> None:
+@dataclass(frozen=True)
+class Budgets:
+    """The compute limits a request is checked against (the service's come from
+    :class:`app.settings.Settings`, PDE_COMPUTE_BUDGET / PDE_ITERATION_BUDGET); unlimited by default."""
+
+    compute_budget: float = math.inf
+    iteration_budget: float = math.inf
+
+
+def check_budget(problem: Problem, population: int, iterations: int, settings: Settings | Budgets) -> None:
     """Refuse work that would run for hours: looks x population x (iterations+1) x runs per look.
 
     The evaluator's work is proportional to runs (a look's covered cells on one grid row), about
@@ -298,7 +310,7 @@ def _local(frame: LocalFrame, p, w: float, h: float) -> tuple[float, float]:
     return x, y
 
 
-def build_custom(req: CustomPlanRequest, settings: Settings) -> JobSpec:
+def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpec:
     errs = _area_errors(req.search_area)
     try:
         check_algorithm(req.optimizer.algorithm)
@@ -360,7 +372,7 @@ def build_custom(req: CustomPlanRequest, settings: Settings) -> JobSpec:
     return JobSpec(req.name, normalised, problem, frame, opt.algorithm, opt.population, iterations, seed, vehicle)
 
 
-def build_preset(req: PresetPlanRequest, settings: Settings) -> JobSpec:
+def build_preset(req: PresetPlanRequest, settings: Settings | Budgets) -> JobSpec:
     check_algorithm(req.optimizer.algorithm)
     try:
         preset = get_preset(req.scenario)
@@ -386,7 +398,7 @@ def build_preset(req: PresetPlanRequest, settings: Settings) -> JobSpec:
                    vehicle)
 
 
-def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Settings) -> JobSpec:
+def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Settings | Budgets) -> JobSpec:
     job = build_preset(req, settings) if isinstance(req, PresetPlanRequest) else build_custom(req, settings)
     if getattr(req, "fleet", None) is not None:  # several vehicles (issue 12)
         from .fleet_planning import with_fleet

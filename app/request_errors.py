@@ -1,19 +1,18 @@
 """The 422 entries of a request that parsed but cannot be planned, without the web stack.
 
 :class:`RequestInvalid` and :func:`error` are what :mod:`app.planning` raises; the CLI
-(``pde-search plan --request``) uses them too, so this module imports only pydantic's
-schemas: no FastAPI, no SQLAlchemy (~0.5 s of start-up a plan on the command line
+(``pde-search plan --request``) uses them too, so this module imports nothing of the web
+stack: no FastAPI, no SQLAlchemy (~0.5 s of start-up a plan on the command line
 does not need). :mod:`app.errors` turns them into responses.
 """
 from __future__ import annotations
 
 from typing import Any
 
-from . import search_schemas
-from .schemas import CUSTOM_TAG, PRESET_TAG
+from .tags import CUSTOM_TAG, PRESET_TAG, SEARCH_CUSTOM_TAG, SEARCH_PRESET_TAG
 
 #: the union tags FastAPI puts into error locations (plan and search requests), stripped from them
-REQUEST_TAGS = (PRESET_TAG, CUSTOM_TAG, search_schemas.PRESET_TAG, search_schemas.CUSTOM_TAG)
+REQUEST_TAGS = (PRESET_TAG, CUSTOM_TAG, SEARCH_PRESET_TAG, SEARCH_CUSTOM_TAG)
 
 
 class RequestInvalid(Exception):

@@ -150,7 +150,7 @@ class PresetPlanRequest(RequestModel):
 
 
 #: tags of the two request shapes (FastAPI puts them into error locations; app.errors strips them)
-PRESET_TAG, CUSTOM_TAG = "PresetPlanRequest", "CustomPlanRequest"
+from .tags import CUSTOM_TAG, PRESET_TAG  # noqa: E402
 
 
 def _request_kind(v: Any) -> str:

@@ -39,7 +39,7 @@ class PresetSearchRequest(RequestModel):
     grid: Grid = Field(default_factory=Grid)
 
 
-PRESET_TAG, CUSTOM_TAG = "PresetSearchRequest", "CustomSearchRequest"
+from .tags import SEARCH_CUSTOM_TAG as CUSTOM_TAG, SEARCH_PRESET_TAG as PRESET_TAG  # noqa: E402
 
 
 def _kind(v) -> str:

@@ -167,9 +167,8 @@ def job_from_request(req) -> object:
     from pydantic import TypeAdapter, ValidationError  # the service's schema, imported only when needed
 
     from app.request_errors import RequestInvalid, strip_tag
-    from app.planning import build_job
+    from app.planning import Budgets, build_job
     from app.schemas import PlanRequest
-    from app.settings import Settings
 
     try:
         body = TypeAdapter(PlanRequest).validate_python(req)
@@ -177,7 +176,7 @@ def job_from_request(req) -> object:
         raise RequestErrors([(_field(strip_tag(("body",) + tuple(e["loc"]))), e["msg"]) for e in exc.errors()]) \
             from None
     try:
-        return build_job(body, Settings.model_construct(compute_budget=math.inf, iteration_budget=math.inf))
+        return build_job(body, Budgets())
     except RequestInvalid as exc:
         raise RequestErrors([(_field(e["loc"]), e["msg"]) for e in exc.errors]) from None
 
