@@ -65,9 +65,11 @@ def problem_of(scenario: str, looks: int | None = None, cell: float = 1.0, stati
     return p
 
 
-def evolved_genes(problem, n: int, seed: int = 1, iterations: int = 30) -> np.ndarray:
-    """The population of a PDE run after some iterations (what the optimiser mostly evaluates)."""
-    s = PolarDE(problem, population=max(n, 8), iterations=iterations, seed=seed)
+def evolved_genes(problem, n: int, seed: int = 1, iterations: int = 100) -> np.ndarray:
+    """n individuals of the population of a paper-budget PDE run (Np 500) after ``iterations``:
+    by the 100th the paths overlap far more than after 30 (on scenario 6's map at 0.25 m, 57,000
+    runs per J against 31,000), so a whole run costs about what these cost, not less."""
+    s = PolarDE(problem, population=max(n, 500), iterations=iterations, seed=seed)
     s.solve()
     return s.genes[:n].copy()
 
@@ -132,8 +134,9 @@ def evaluator_table(lines: list[str], quick: bool) -> None:
     lines += ["## 1. Evaluators per evaluation", "",
               "J by the run sweep (`population_fitness` on one thread, decoding included), the per-cell curve "
               "(`looks_curve`, one thread) and the reference (numpy over the whole grid). *Random*: uniform "
-              "genes; *evolved*: the population after 30 PDE iterations, the paths the optimiser mostly "
-              "evaluates (they overlap more: more runs per row). Runs and cell-looks are counted per "
+              "genes; *evolved*: the population of a paper-budget PDE run (Np 500) after its 100 iterations, "
+              "the paths the optimiser evaluates late in a run (costlier than early ones: they overlap more, "
+              "more runs per row). Runs and cell-looks are counted per "
               "evaluation. Old per-cell J evaluator (before issue 8), same machine, quiet: 2,733 evals/s on "
               "scenario 6 random paths, i.e. 366 us per evaluation, ~3.5 ns per cell-look.", "",
               "| scenario | paths | looks | runs / eval | cell-looks / eval | sweep J (us/eval) | sweep (ns/run) | "
@@ -194,7 +197,7 @@ def cell_table(lines: list[str], quick: bool) -> None:
               "| looks | cell (m) | runs / eval | cell-looks / eval | sweep J (us/eval) | sweep (ns/run) | "
               "curve (us/eval) | curve (ns/cell-look) |", "|---|---|---|---|---|---|---|---|"]
     for n_looks in (200, 1500):
-        genes = evolved_genes(problem_of("6", n_looks), 16 if quick else 40, iterations=10 if quick else 30)
+        genes = evolved_genes(problem_of("6", n_looks), 16 if quick else 40, iterations=10 if quick else 100)
         for cell in (1.0, 0.5, 0.25):
             prob = problem_of("6", n_looks, cell)
             runs, cells = work(prob, genes[:10])
