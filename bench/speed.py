@@ -237,7 +237,17 @@ def cli(args: list[str], env=None) -> float:
     return time.perf_counter() - t0
 
 
+def machine_speed_us() -> float:
+    """This machine's speed now: one thread's CPU time per J of 100 fixed random paths of scenario 6
+    (min of 5), the same work every run, so that a wall time measured beside it can be read against
+    it (on this machine the same single-thread J has taken up to ~1.7x longer within one hour)."""
+    prob = problem_of("6")
+    genes = uniform_genes(prob, np.random.default_rng(7), 100)
+    return single_thread(prob, genes, 5, curve=False)["sweep"] * 1e6
+
+
 def cli_table(lines: list[str], seeds: int) -> None:
+    speed0 = machine_speed_us()
     lines += ["## 5. Whole `pde-search plan` runs at the paper budget", "",
               "`pde-search plan --algorithm pde --scenario N [--looks L] [--cell-m C] --seed S --out plan.geojson "
               "--quiet`: the paper's PDE (issue 8's targets are the evaluator's; the default `flyable_pde` also flies "
@@ -276,7 +286,11 @@ def cli_table(lines: list[str], seeds: int) -> None:
                          f"{max(walls):.2f} | {statistics.mean(cpus):.2f} | {one:.2f} | {statistics.mean(js):.5f} | {paper} | "
                          f"{verdict} |")
             print(lines[-1], flush=True)
-    lines.append("")
+    lines += ["", f"Machine speed (`machine_speed_us`: one thread's CPU time per J of 100 fixed random scenario-6 "
+              f"paths; lower is faster) before this table: {speed0:.1f} us, after: {machine_speed_us():.1f} us. This "
+              "machine's speed drifts (the same single-thread J has taken up to ~1.7x longer within one hour), and "
+              "the verdicts are on the mean wall time of whatever spell the table ran in; bench/ab.py compares two "
+              "versions within one spell.", ""]
 
 
 def startup_table(lines: list[str]) -> None:
