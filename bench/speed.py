@@ -237,13 +237,16 @@ def cli(args: list[str], env=None) -> float:
     return time.perf_counter() - t0
 
 
-def machine_speed_us() -> float:
-    """This machine's speed now: one thread's CPU time per J of 100 fixed random paths of scenario 6
-    (min of 5), the same work every run, so that a wall time measured beside it can be read against
-    it (on this machine the same single-thread J has taken up to ~1.7x longer within one hour)."""
+def machine_speed_us() -> tuple[float, float]:
+    """This machine's speed now, on the same work every run: us per J of 500 fixed random paths of
+    scenario 6, on one thread (its CPU time, min of 5) and on all threads (wall, min of 3). A wall
+    time measured beside it can be read against it: on this machine the one-thread figure has taken
+    up to ~1.7x longer within an hour, and two threads have run from 1.93x down to ~1.4x of one
+    (the second virtual core shared with other tenants)."""
     prob = problem_of("6")
-    genes = uniform_genes(prob, np.random.default_rng(7), 100)
-    return single_thread(prob, genes, 5, curve=False)["sweep"] * 1e6
+    genes = uniform_genes(prob, np.random.default_rng(7), 500)
+    one = single_thread(prob, genes[:100], 5, curve=False)["sweep"] * 1e6
+    return one, all_threads(prob, genes) * 1e6
 
 
 def cli_table(lines: list[str], seeds: int) -> None:
@@ -286,10 +289,12 @@ def cli_table(lines: list[str], seeds: int) -> None:
                          f"{max(walls):.2f} | {statistics.mean(cpus):.2f} | {one:.2f} | {statistics.mean(js):.5f} | {paper} | "
                          f"{verdict} |")
             print(lines[-1], flush=True)
-    lines += ["", f"Machine speed (`machine_speed_us`: one thread's CPU time per J of 100 fixed random scenario-6 "
-              f"paths; lower is faster) before this table: {speed0:.1f} us, after: {machine_speed_us():.1f} us. This "
-              "machine's speed drifts (the same single-thread J has taken up to ~1.7x longer within one hour), and "
-              "the verdicts are on the mean wall time of whatever spell the table ran in; bench/ab.py compares two "
+    speed1 = machine_speed_us()
+    lines += ["", "Machine speed (`machine_speed_us`: us per J of fixed random scenario-6 paths, one thread / all "
+              f"threads; lower is faster) before this table: {speed0[0]:.1f} / {speed0[1]:.1f}, after: "
+              f"{speed1[0]:.1f} / {speed1[1]:.1f}. This machine's speed drifts: the one-thread figure has taken up "
+              "to ~1.7x longer within an hour, and two threads have run from 1.93x down to ~1.4x of one. The "
+              "verdicts are on the mean wall time of whatever spell the table ran in; bench/ab.py compares two "
               "versions within one spell.", ""]
 
 
