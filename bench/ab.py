@@ -7,7 +7,7 @@ temporary git worktree, warms numba's cache of both, then runs each command alte
 base and head, ``--rounds`` times, and reports every wall time, the median of each and their
 ratio. Both run with this checkout's virtualenv (the base from its worktree on PYTHONPATH).
 
-Usage: python bench/ab.py [--base 914d3c6] [--rounds 3] [--out bench/results/speed_ab.md]
+Usage: python bench/ab.py [--base 914d3c6] [--rounds 3] [--algorithm pde] [--out bench/results/speed_ab.md]
 """
 from __future__ import annotations
 
@@ -34,10 +34,10 @@ RUNS = [
 ]
 
 
-def plan(tree: Path, args: list[str], out: str, seed: int) -> float:
-    """Wall seconds of one ``pde-search plan --algorithm pde`` from the checkout at ``tree``."""
+def plan(tree: Path, args: list[str], out: str, seed: int, algorithm: str = "pde") -> float:
+    """Wall seconds of one ``pde-search plan --algorithm ALGORITHM`` from the checkout at ``tree``."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    cmd = [sys.executable, "-m", "pde_search.cli", "plan", "--algorithm", "pde", "--quiet", "--out", out,
+    cmd = [sys.executable, "-m", "pde_search.cli", "plan", "--algorithm", algorithm, "--quiet", "--out", out,
            "--seed", str(seed), *args]
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, env=env, cwd=tree)
@@ -48,6 +48,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="914d3c6", help="the earlier commit (default: main before this round)")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--algorithm", default="pde", help="the optimiser of every run (issue 8's targets: pde)")
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "speed_ab.md"))
     a = ap.parse_args()
     head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
@@ -63,13 +64,13 @@ def main() -> int:
             trees = {"base": base_tree, "head": ROOT}
             for tree in trees.values():  # fill numba's cache (the first run compiles), untimed
                 for _, args, _ in RUNS[:1]:
-                    plan(tree, args, out, 0)
+                    plan(tree, args, out, 0, a.algorithm)
             load0 = os.getloadavg()
             times: dict[tuple[str, str], list[float]] = {}
             for r in range(a.rounds):
                 for label, args, _ in RUNS:
                     for name in (("base", "head") if r % 2 == 0 else ("head", "base")):
-                        t = plan(trees[name], args, out, r)
+                        t = plan(trees[name], args, out, r, a.algorithm)
                         times.setdefault((label, name), []).append(t)
                         print(f"round {r + 1} {label:>36} {name}: {t:6.2f} s", flush=True)
             load1 = os.getloadavg()
@@ -79,8 +80,8 @@ def main() -> int:
              f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {cpu_model()}, {os.cpu_count()} cores, "
              f"Python {platform.python_version()}. Base `{a.base}`, head `{head}`{' (with uncommitted changes)' if dirty else ''}. "
              f"Load average at the start {load0[0]:.2f}, at the end {load1[0]:.2f}. Reproduce: "
-             f"`.venv/bin/python bench/ab.py --base {a.base} --rounds {a.rounds}`.", "",
-             "`pde-search plan --algorithm pde` at the paper's budget (Np 500, 100 iterations) unless the row says "
+             f"`.venv/bin/python bench/ab.py --base {a.base} --rounds {a.rounds} --algorithm {a.algorithm}`.", "",
+             f"`pde-search plan --algorithm {a.algorithm}` at the paper's budget (Np 500, 100 iterations) unless the row says "
              "otherwise, 2 planner threads, numba's cache warm, seed = round. Base and head alternate within each "
              "round (the order flips every round), so both see the same machine speed.", "",
              "| run | base (s), each round | head (s), each round | base median | head median | head / base | target |",
@@ -88,7 +89,8 @@ def main() -> int:
     for label, _, target in RUNS:
         b, h = times[(label, "base")], times[(label, "head")]
         mb, mh = statistics.median(b), statistics.median(h)
-        verdict = "" if target is None else f"<= {target:g} s: " + ("met" if mh <= target else "missed")
+        verdict = ("" if target is None or a.algorithm != "pde"  # issue 8's targets are for the paper's PDE
+                   else f"<= {target:g} s: " + ("met" if mh <= target else "missed"))
         lines.append(f"| {label} | {' / '.join(f'{t:.2f}' for t in b)} | {' / '.join(f'{t:.2f}' for t in h)} | "
                      f"{mb:.2f} | {mh:.2f} | {mh / mb:.2f} | {verdict} |")
     Path(a.out).write_text("\n".join(lines) + "\n")
