@@ -78,10 +78,12 @@ def main() -> int:
             subprocess.run(["git", "worktree", "remove", "--force", str(base_tree)], cwd=ROOT, capture_output=True)
     lines = ["# Whole-command A/B: this checkout against an earlier commit", "",
              f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {cpu_model()}, {os.cpu_count()} cores, "
-             f"Python {platform.python_version()}. Base `{a.base}`, head `{head}`{' (with uncommitted changes)' if dirty else ''}. "
+             f"Python {platform.python_version()}. Base `{a.base}`, head `{head}`"
+             f"{' (with uncommitted changes)' if dirty else ''}. "
              f"Load average at the start {load0[0]:.2f}, at the end {load1[0]:.2f}. Reproduce: "
              f"`.venv/bin/python bench/ab.py --base {a.base} --rounds {a.rounds} --algorithm {a.algorithm}`.", "",
-             f"`pde-search plan --algorithm {a.algorithm}` at the paper's budget (Np 500, 100 iterations) unless the row says "
+             f"`pde-search plan --algorithm {a.algorithm}` at the paper's budget (Np 500, 100 iterations) unless the "
+             "row says "
              "otherwise, 2 planner threads, numba's cache warm, seed = round. Base and head alternate within each "
              "round (the order flips every round), so both see the same machine speed.", "",
              "| run | base (s), each round | head (s), each round | base median | head median | head / base | target |",
