@@ -57,7 +57,6 @@ def _json_safe(v: Any, depth: int = 0) -> Any:
     return _text(str(v))
 
 
-
 def _unprocessable(errors: list[dict]) -> JSONResponse:
     return JSONResponse(status_code=422, content={"detail": _json_safe(errors)})
 

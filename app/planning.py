@@ -11,8 +11,8 @@ import math
 import re
 import secrets
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 from datetime import datetime, timezone
+from typing import TYPE_CHECKING
 
 from pde_search import optimizers
 from pde_search.model.camera import Camera

@@ -14,6 +14,8 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Fiel
 from pde_search.model.problem import MAX_LOOKS
 from pde_search.presets import PRESETS
 
+from .tags import CUSTOM_TAG, PRESET_TAG  # the two request shapes' tags (app.request_errors strips them)
+
 MAX_SIDE_M = 100_000.0
 MAX_POPULATION = 10_000
 MAX_ITERATIONS = 10_000
@@ -147,10 +149,6 @@ class PresetPlanRequest(RequestModel):
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
     grid: Grid = Field(default_factory=Grid)
     fleet: dict[str, Any] | None = Field(None, description=FLEET_DOC)
-
-
-#: tags of the two request shapes (FastAPI puts them into error locations; app.errors strips them)
-from .tags import CUSTOM_TAG, PRESET_TAG  # noqa: E402
 
 
 def _request_kind(v: Any) -> str:

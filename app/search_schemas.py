@@ -11,6 +11,7 @@ from pde_search.model.problem import MAX_LOOKS
 
 from .schemas import (CameraSpec, Grid, LatLon, OptimizerSpec, RequestModel, ScenarioName, SearchArea, Target, UAV,
                       VehicleSpec, _scenario_name)
+from .tags import SEARCH_CUSTOM_TAG as CUSTOM_TAG, SEARCH_PRESET_TAG as PRESET_TAG
 
 LAST_SEEN_DOC = ("when the person was last seen, ISO 8601 with a zone (e.g. 2026-12-14T09:20:00+07:00): every look's "
                  "time counts from it, and a flight log's times are related to it")
@@ -37,9 +38,6 @@ class PresetSearchRequest(RequestModel):
     sigma_fraction: float | None = Field(None, gt=0, le=10, description="belief sigma as a fraction of the map side")
     last_seen: str = Field(max_length=64, description=LAST_SEEN_DOC)
     grid: Grid = Field(default_factory=Grid)
-
-
-from .tags import SEARCH_CUSTOM_TAG as CUSTOM_TAG, SEARCH_PRESET_TAG as PRESET_TAG  # noqa: E402
 
 
 def _kind(v) -> str:
