@@ -21,10 +21,10 @@ import numba as nb
 import numpy as np
 
 from ..model.fitness import CHUNK
-from ..model.sweep import looks_j, new_workspace
+from ..model.sweep import new_workspace
 from ..optimizers.flyable import FlyablePDE
-from ..optimizers.legs import LegEncoding, _fly, _start_psi, flown_route
-from .timeline import MISSION_TAIL_S, Timeline, fill_track, pair_conflict
+from ..optimizers.legs import LegEncoding, flown_looks_j, flown_route, route_scratch, thread_route
+from .timeline import MISSION_TAIL_S, Timeline, fill_track, fine_track, pair_conflict
 
 #: tolerance (m) the kernel adds to the required distance, so that rounding between the
 #: kernel's flight and the final check's never turns a feasible candidate infeasible there
@@ -62,10 +62,7 @@ def _population_flown_j_sep(n_threads, genes, k_legs, dec, ap, params, n_looks, 
     n_tau = tau.shape[0]
     n_o = others.shape[0]
     workspaces = [new_workspace(n_looks, nx, ny, run_cap) for _ in range(n_threads)]
-    route = np.empty((n_threads, 2, cap + 1))
-    legs = np.empty((n_threads, 6, cap))
-    modes = np.empty((n_threads, cap), np.int64)
-    poses = np.empty((n_threads, 5, m))
+    scratch = route_scratch(n_threads, cap, m)
     ts = np.empty((n_threads, m))
     fine = np.empty((n_threads, 4, max(n_tau, 1)))
     mission = np.zeros((n_threads, 2, n_t))
@@ -73,19 +70,8 @@ def _population_flown_j_sep(n_threads, genes, k_legs, dec, ap, params, n_looks, 
     n_chunks = (n_pop + CHUNK - 1) // CHUNK
     for c in nb.prange(n_chunks):
         tid = nb.get_thread_id()
-        wx = route[tid, 0]
-        wy = route[tid, 1]
-        speed = legs[tid, 0]
-        hold = legs[tid, 1]
-        yaw_arg = legs[tid, 2]
-        yaw_rate = legs[tid, 3]
-        reached = legs[tid, 4]
-        reached2 = legs[tid, 5]
-        yaw_mode = modes[tid]
-        ox = poses[tid, 0]
-        oy = poses[tid, 1]
-        opsi = poses[tid, 2]
-        ospd = poses[tid, 3]
+        (wx, wy, speed, hold, yaw_arg, yaw_rate, reached, reached2, yaw_mode, ox, oy, opsi,
+         ospd) = thread_route(scratch, tid)
         tl_ = ts[tid]
         fx = fine[tid, 0]
         fy = fine[tid, 1]
@@ -96,31 +82,13 @@ def _population_flown_j_sep(n_threads, genes, k_legs, dec, ap, params, n_looks, 
         for p in range(c * CHUNK, min((c + 1) * CHUNK, n_pop)):
             n, dur = flown_route(genes[p], k_legs, dec, ap, params, budget, t, wx, wy, speed, hold, yaw_mode,
                                  yaw_arg, yaw_rate, ox, oy, opsi, ospd, reached)
-            k_ok = 0
-            if n > 0:
-                while k_ok < n_looks and t[k_ok] <= dur + 1e-9:
-                    k_ok += 1
-            for k in range(k_ok):
-                tl_[k] = t_start + t[k]
-            j = looks_j(ox[:k_ok], oy[:k_ok], opsi[:k_ok], tl_[:k_ok], geom[:k_ok], p_d[:k_ok], mass_x, cum_x,
-                        mass_y, cell, vx, vy, fixed, workspaces[tid])
+            j = flown_looks_j(n, dur, t, n_looks, t_start, ox, oy, opsi, tl_, geom, p_d, mass_x, cum_x, mass_y, cell,
+                              vx, vy, fixed, workspaces[tid])
             # the candidate's track on the fleet's grid
-            if n > 0:
-                psi0 = _start_psi(wx, wy, n)
-                _fly(ap, wx[:n + 1], wy[:n + 1], speed[:n], hold[:n], yaw_mode[:n], yaw_arg[:n], yaw_rate[:n], psi0,
-                     params, tau, fx[:n_tau], fy[:n_tau], fpsi[:n_tau], fspd[:n_tau], reached2[:n])
-                for q in range(n_tau):
-                    mx[j0 + q] = fx[q]
-                    my[j0 + q] = fy[q]
-                ex = wx[n]
-                ey = wy[n]
-            else:
+            ex, ey = fine_track(ap, params, n, wx, wy, speed, hold, yaw_mode, yaw_arg, yaw_rate, reached2, tau,
+                                fx[:n_tau], fy[:n_tau], fpsi[:n_tau], fspd[:n_tau], mx, my, j0)
+            if n == 0:
                 dur = 0.0
-                ex = wx[0]
-                ey = wy[0]
-                for q in range(n_tau):
-                    mx[j0 + q] = ex
-                    my[j0 + q] = ey
             if dur > tau[n_tau - 1] + 1e-9:  # cannot happen after the budget cut; refuse rather than guess
                 out[p] = -1e9
                 continue

@@ -20,9 +20,9 @@ from ..model.fitness import CHUNK, FastEvaluator
 from ..model.looks import Looks
 from ..model.sweep import looks_j, new_workspace, no_fixed, run_capacity
 from ..optimizers.encoding import Decoded, Encoding
-from ..optimizers.legs import LegEncoding, _fly, _start_psi, flown_route
+from ..optimizers.legs import LegEncoding, flown_route, route_scratch, thread_route
 from ..optimizers.pde import PolarDE
-from .timeline import MISSION_TAIL_S, fill_track, pair_conflict
+from .timeline import MISSION_TAIL_S, fill_track, fine_track, pair_conflict
 
 #: share of the warm-start copies' genes drawn anew
 REDRAW_FRACTION = 0.2
@@ -50,10 +50,7 @@ def _population_joint(n_threads, genes, offs, kl, decs, aps, params, n_looks, dt
     n_t = T.shape[0]
     n_tau_max = max(int(np.max(n_taus)), 1)
     workspaces = [new_workspace(total, nx, ny, run_cap) for _ in range(n_threads)]
-    route = np.empty((n_threads, 2, cap + 1))
-    legs = np.empty((n_threads, 6, cap))
-    modes = np.empty((n_threads, cap), np.int64)
-    poses = np.empty((n_threads, 4, m))
+    scratch = route_scratch(n_threads, cap, m)
     lk = np.empty((n_threads, 5, total))
     lgeom = np.empty((n_threads, total, 4))
     fine = np.empty((n_threads, 4, n_tau_max))
@@ -62,19 +59,8 @@ def _population_joint(n_threads, genes, offs, kl, decs, aps, params, n_looks, dt
     n_chunks = (n_pop + CHUNK - 1) // CHUNK
     for c in nb.prange(n_chunks):
         tid = nb.get_thread_id()
-        wx = route[tid, 0]
-        wy = route[tid, 1]
-        speed = legs[tid, 0]
-        hold = legs[tid, 1]
-        yaw_arg = legs[tid, 2]
-        yaw_rate = legs[tid, 3]
-        reached = legs[tid, 4]
-        reached2 = legs[tid, 5]
-        yaw_mode = modes[tid]
-        ox = poses[tid, 0]
-        oy = poses[tid, 1]
-        opsi = poses[tid, 2]
-        ospd = poses[tid, 3]
+        (wx, wy, speed, hold, yaw_arg, yaw_rate, reached, reached2, yaw_mode, ox, oy, opsi,
+         ospd) = thread_route(scratch, tid)
         mx = mission[tid, 0]
         my = mission[tid, 1]
         t = times[tid]
@@ -101,23 +87,11 @@ def _population_joint(n_threads, genes, offs, kl, decs, aps, params, n_looks, dt
                 nt = n_taus[v]
                 j0 = j0s[v]
                 tau = taus[v, :nt]
-                if n > 0:
-                    psi0 = _start_psi(wx, wy, n)
-                    _fly(aps[v], wx[:n + 1], wy[:n + 1], speed[:n], hold[:n], yaw_mode[:n], yaw_arg[:n],
-                         yaw_rate[:n], psi0, params[v], tau, fine[tid, 0, :nt], fine[tid, 1, :nt],
-                         fine[tid, 2, :nt], fine[tid, 3, :nt], reached2[:n])
-                    for q in range(nt):
-                        mx[j0 + q] = fine[tid, 0, q]
-                        my[j0 + q] = fine[tid, 1, q]
-                    ex = wx[n]
-                    ey = wy[n]
-                else:
+                ex, ey = fine_track(aps[v], params[v], n, wx, wy, speed, hold, yaw_mode, yaw_arg, yaw_rate, reached2,
+                                    tau, fine[tid, 0, :nt], fine[tid, 1, :nt], fine[tid, 2, :nt], fine[tid, 3, :nt],
+                                    mx, my, j0)
+                if n == 0:
                     dur = 0.0
-                    ex = wx[0]
-                    ey = wy[0]
-                    for q in range(nt):
-                        mx[j0 + q] = ex
-                        my[j0 + q] = ey
                 if dur > tau[nt - 1] + 1e-9:
                     dur = -1.0  # flag: refused below
                 fill_track(T, tls[v], max(dur, 0.0), ex, ey, mx, my, tracks[tid, v, 0], tracks[tid, v, 1],

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..flight.flown import CLIMB_RATE_MPS, TAKEOFF_SETTLE_S
 from ..flight.vehicle import ArduCopter, Vehicle
-from ..optimizers.legs import vehicle_max_speed
+from ..optimizers.legs import _fly, _start_psi, vehicle_max_speed
 
 #: descent rate at the end of RTL (m/s): between ArduCopter's LAND_SPEED 0.5 and
 #: LAND_SPEED_HIGH 1.5 m/s and PX4's MPC_LAND_SPEED 0.7 m/s; slow is the cautious side
@@ -94,6 +94,26 @@ def time_grid(timelines, diagonal_m: float, sample_s: float) -> np.ndarray:
     t_last = max(t.latest_landing_s(diagonal_m) for t in timelines)
     n = int(math.ceil((t_last - t_first) / sample_s)) + 1
     return t_first + np.arange(n) * sample_s
+
+
+@nb.njit(cache=True, inline="always")
+def fine_track(ap, params, n, wx, wy, speed, hold, yaw_mode, yaw_arg, yaw_rate, reached, tau, fx, fy, fpsi, fspd, mx,
+               my, j0):
+    """The mission part of a vehicle's track on the fleet's grid: a route of n legs flown at the
+    times tau (s) into fx, fy, fpsi, fspd (scratch, len(tau) each) and its positions into mx, my
+    from index j0; an empty route (n = 0) stays at its start. Returns the route's end (ex, ey)."""
+    m = tau.shape[0]
+    if n > 0:
+        _fly(ap, wx[:n + 1], wy[:n + 1], speed[:n], hold[:n], yaw_mode[:n], yaw_arg[:n], yaw_rate[:n],
+             _start_psi(wx, wy, n), params, tau, fx, fy, fpsi, fspd, reached[:n])
+        for q in range(m):
+            mx[j0 + q] = fx[q]
+            my[j0 + q] = fy[q]
+        return wx[n], wy[n]
+    for q in range(m):
+        mx[j0 + q] = wx[0]
+        my[j0 + q] = wy[0]
+    return wx[0], wy[0]
 
 
 @nb.njit(cache=True)

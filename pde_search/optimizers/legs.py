@@ -191,6 +191,38 @@ def flown_route(genes, k_legs, dec, ap, params, budget_s, t, wx, wy, speed, hold
     return n, dur
 
 
+@nb.njit(cache=True, inline="always")
+def flown_looks_j(n, dur, t, n_looks, t_start, ox, oy, opsi, tl, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
+                  ws):
+    """J(A + the photos a flown route of n legs and ``dur`` s takes): those at the photo times t[k]
+    up to its end (none for an empty route), each at t_start + t[k] (``tl``: scratch)."""
+    k_ok = 0
+    if n > 0:
+        while k_ok < n_looks and t[k_ok] <= dur + 1e-9:
+            k_ok += 1
+    for k in range(k_ok):
+        tl[k] = t_start + t[k]
+    return looks_j(ox[:k_ok], oy[:k_ok], opsi[:k_ok], tl[:k_ok], geom[:k_ok], p_d[:k_ok], mass_x, cum_x, mass_y, cell,
+                   vx, vy, fixed, ws)
+
+
+@nb.njit(cache=True)
+def route_scratch(n_threads, cap, m):
+    """Per-thread scratch of :func:`flown_route` for routes of up to ``cap`` legs sampled at m
+    times: (route, legs, modes, poses), each with a leading thread axis (:func:`thread_route`)."""
+    return (np.empty((n_threads, 2, cap + 1)), np.empty((n_threads, 6, cap)), np.empty((n_threads, cap), np.int64),
+            np.empty((n_threads, 4, m)))
+
+
+@nb.njit(cache=True, inline="always")
+def thread_route(scratch, tid):
+    """Thread ``tid``'s views of :func:`route_scratch`: wx, wy (waypoints), speed, hold, yaw_arg,
+    yaw_rate, reached, reached2 (per leg), yaw_mode (per leg), ox, oy, opsi, ospd (per sample)."""
+    route, legs, modes, poses = scratch
+    return (route[tid, 0], route[tid, 1], legs[tid, 0], legs[tid, 1], legs[tid, 2], legs[tid, 3], legs[tid, 4],
+            legs[tid, 5], modes[tid], poses[tid, 0], poses[tid, 1], poses[tid, 2], poses[tid, 3])
+
+
 @nb.njit(cache=True, parallel=True)
 def _population_flown_j(n_threads, genes, k_legs, dec, ap, params, n_looks, dt, t_start, geom, p_d, mass_x, cum_x,
                         mass_y, cell, vx, vy, fixed, run_cap, out):
@@ -207,38 +239,18 @@ def _population_flown_j(n_threads, genes, k_legs, dec, ap, params, n_looks, dt, 
     t[n_looks] = budget + dec[10]
     cap = 2 * k_legs
     workspaces = [new_workspace(n_looks, nx, ny, run_cap) for _ in range(n_threads)]
-    route = np.empty((n_threads, 2, cap + 1))
-    legs = np.empty((n_threads, 5, cap))
-    modes = np.empty((n_threads, cap), np.int64)
-    poses = np.empty((n_threads, 5, m))
+    scratch = route_scratch(n_threads, cap, m)
     ts = np.empty((n_threads, m))
     n_chunks = (n_pop + CHUNK - 1) // CHUNK
     for c in nb.prange(n_chunks):
         tid = nb.get_thread_id()
-        wx = route[tid, 0]
-        wy = route[tid, 1]
-        speed = legs[tid, 0]
-        hold = legs[tid, 1]
-        yaw_arg = legs[tid, 2]
-        yaw_rate = legs[tid, 3]
-        reached = legs[tid, 4]
-        yaw_mode = modes[tid]
-        ox = poses[tid, 0]
-        oy = poses[tid, 1]
-        opsi = poses[tid, 2]
-        ospd = poses[tid, 3]
+        wx, wy, speed, hold, yaw_arg, yaw_rate, reached, _, yaw_mode, ox, oy, opsi, ospd = thread_route(scratch, tid)
         tl = ts[tid]
         for p in range(c * CHUNK, min((c + 1) * CHUNK, n_pop)):
             n, dur = flown_route(genes[p], k_legs, dec, ap, params, budget, t, wx, wy, speed, hold, yaw_mode,
                                  yaw_arg, yaw_rate, ox, oy, opsi, ospd, reached)
-            k_ok = 0
-            if n > 0:
-                while k_ok < n_looks and t[k_ok] <= dur + 1e-9:
-                    k_ok += 1
-            for k in range(k_ok):
-                tl[k] = t_start + t[k]
-            out[p] = looks_j(ox[:k_ok], oy[:k_ok], opsi[:k_ok], tl[:k_ok], geom[:k_ok], p_d[:k_ok], mass_x, cum_x,
-                             mass_y, cell, vx, vy, fixed, workspaces[tid])
+            out[p] = flown_looks_j(n, dur, t, n_looks, t_start, ox, oy, opsi, tl, geom, p_d, mass_x, cum_x, mass_y,
+                                   cell, vx, vy, fixed, workspaces[tid])
     return out
 
 
