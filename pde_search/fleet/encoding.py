@@ -20,10 +20,11 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..model.fitness import CHUNK
+from ..model.fitness import CHUNK, chunks_one_at_a_time
 from ..model.sweep import new_workspace
 from ..optimizers.flyable import FlyablePDE
-from ..optimizers.legs import LegEncoding, flown_looks_j, flown_route, route_scratch, thread_route
+from ..optimizers.legs import (LegEncoding, flown_looks_j, flown_route, photo_times, route_scratch,
+                               thread_route)
 from .timeline import MISSION_TAIL_S, Timeline, fill_track, fine_track, pair_conflict
 
 #: tolerance (m) the kernel adds to the required distance, so that rounding between the
@@ -52,11 +53,8 @@ def _population_flown_j_sep(n_threads, genes, k_legs, dec, ap, params, n_looks, 
     nx = mass_x.shape[0]
     ny = mass_y.shape[0]
     m = n_looks + 1
-    t = np.empty(m)
-    for k in range(n_looks):
-        t[k] = (k + 1.0) * dt
+    t = photo_times(n_looks, dt, dec[10])
     budget = n_looks * dt
-    t[n_looks] = budget + dec[10]  # the cut time: the budget and the braking time (legs.flown_route)
     cap = 2 * k_legs
     n_t = T.shape[0]
     n_tau = tau.shape[0]
@@ -129,16 +127,13 @@ class SeparatedLegEncoding(LegEncoding):
         if genes.shape[0]:
             ev = self.evaluator
             c = self.constraint
-            chunksize = nb.set_parallel_chunksize(1)
-            try:
+            with chunks_one_at_a_time():
                 _population_flown_j_sep(nb.get_num_threads(), genes, self.k_legs, self.dec, self.autopilot,
                                         self.params, self.problem.looks, float(self.problem.dt_s),
                                         float(self.problem.t_start_s), self.geom, self.p_d, ev.mass_x, ev.cum_x,
                                         ev.mass_y, ev.cell, ev.vx, ev.vy, ev.fixed, self.run_cap, c.T, self._j0,
                                         self._tau, self._tl, self._others, self._req,
                                         float(min(c.vertical_gap_m, 1e300)), out)
-            finally:
-                nb.set_parallel_chunksize(chunksize)
             ev.evaluations += genes.shape[0]
         return out
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..model.fitness import CHUNK, FastEvaluator
+from ..model.fitness import CHUNK, FastEvaluator, chunks_one_at_a_time
 from ..model.looks import Looks
 from ..model.sweep import looks_j, new_workspace, no_fixed, run_capacity
 from ..optimizers.encoding import Decoded, Encoding
@@ -175,14 +175,11 @@ class JointEncoding(Encoding):
         out = np.empty(genes.shape[0])
         if genes.shape[0]:
             ev = self.evaluator
-            chunksize = nb.set_parallel_chunksize(1)
-            try:
+            with chunks_one_at_a_time():
                 _population_joint(nb.get_num_threads(), genes, self.offsets, self.kl, self.decs, self.aps, self.params,
                                   self.problem.looks, float(self.problem.dt_s), self.t_starts, self.geoms, self.p_ds,
                                   ev.mass_x, ev.cum_x, ev.mass_y, ev.cell, ev.vx, ev.vy, self.fixed, self.run_cap,
                                   self.T, self.j0s, self.taus, self.n_taus, self.tls, self.req, self.d_v, out)
-            finally:
-                nb.set_parallel_chunksize(chunksize)
             ev.evaluations += genes.shape[0]
         return out
 

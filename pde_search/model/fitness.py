@@ -20,6 +20,8 @@ and every scratch array has one entry per column, row, look or candidate run.
 """
 from __future__ import annotations
 
+import contextlib
+
 import numba as nb
 import numpy as np
 
@@ -69,6 +71,17 @@ def _population_fitness(n_threads, n, genes, dargs, t_start, dt, geom, p_d, mass
 
 #: individuals per chunk of :func:`_population_fitness`
 CHUNK = 8
+
+
+@contextlib.contextmanager
+def chunks_one_at_a_time():
+    """numba's parallel chunk size 1 for the block (the population kernels hand out their own
+    chunks of CHUNK rows, one at a time, so that slow and fast rows spread over the threads)."""
+    before = nb.set_parallel_chunksize(1)
+    try:
+        yield
+    finally:
+        nb.set_parallel_chunksize(before)
 
 
 def reachable_looks(problem: Problem) -> int:
@@ -183,12 +196,9 @@ class FastEvaluator:
         genes = np.ascontiguousarray(genes, dtype=np.float64)
         out = np.empty(genes.shape[0])
         if genes.shape[0]:
-            chunksize = nb.set_parallel_chunksize(1)  # chunks handed out one at a time
-            try:
-                _population_fitness(nb.get_num_threads(), self.n_reachable, genes, self.dargs, self.t_start, self.dt, self.geom,
-                                    self.p_d, self.mass_x, self.cum_x, self.mass_y, self.cell, self.vx, self.vy,
-                                    self.fixed, self.run_cap, out)
-            finally:
-                nb.set_parallel_chunksize(chunksize)
+            with chunks_one_at_a_time():
+                _population_fitness(nb.get_num_threads(), self.n_reachable, genes, self.dargs, self.t_start, self.dt,
+                                    self.geom, self.p_d, self.mass_x, self.cum_x, self.mass_y, self.cell, self.vx,
+                                    self.vy, self.fixed, self.run_cap, out)
         self.evaluations += genes.shape[0]
         return out

@@ -43,7 +43,7 @@ from ..flight.flown import predict_flight
 from ..flight.trajectory import FlightPlan, Leg, YawCommand
 from ..flight.vehicle import ArduCopter, Vehicle
 from ..geo import compass_deg
-from ..model.fitness import CHUNK, FastEvaluator
+from ..model.fitness import CHUNK, FastEvaluator, chunks_one_at_a_time
 from ..model.problem import Problem
 from ..model.sweep import looks_j, new_workspace, run_capacity
 from .encoding import Decoded, Encoding
@@ -191,6 +191,17 @@ def flown_route(genes, k_legs, dec, ap, params, budget_s, t, wx, wy, speed, hold
     return n, dur
 
 
+@nb.njit(cache=True)
+def photo_times(n_looks, dt, braking_s):
+    """The times :func:`flown_route` samples: the photos k dt, k = 1..N, then the cut time
+    N dt + braking_s (s; the budget and the braking time, :func:`braking_time_s`)."""
+    t = np.empty(n_looks + 1)
+    for k in range(n_looks):
+        t[k] = (k + 1.0) * dt
+    t[n_looks] = n_looks * dt + braking_s
+    return t
+
+
 @nb.njit(cache=True, inline="always")
 def flown_looks_j(n, dur, t, n_looks, t_start, ox, oy, opsi, tl, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
                   ws):
@@ -232,11 +243,8 @@ def _population_flown_j(n_threads, genes, k_legs, dec, ap, params, n_looks, dt, 
     nx = mass_x.shape[0]
     ny = mass_y.shape[0]
     m = n_looks + 1
-    t = np.empty(m)
-    for k in range(n_looks):
-        t[k] = (k + 1.0) * dt
+    t = photo_times(n_looks, dt, dec[10])
     budget = n_looks * dt
-    t[n_looks] = budget + dec[10]
     cap = 2 * k_legs
     workspaces = [new_workspace(n_looks, nx, ny, run_cap) for _ in range(n_threads)]
     scratch = route_scratch(n_threads, cap, m)
@@ -333,14 +341,11 @@ class LegEncoding(Encoding):
         out = np.empty(genes.shape[0])
         if genes.shape[0]:
             ev = self.evaluator
-            chunksize = nb.set_parallel_chunksize(1)
-            try:
+            with chunks_one_at_a_time():
                 _population_flown_j(nb.get_num_threads(), genes, self.k_legs, self.dec, self.autopilot, self.params,
                                     self.problem.looks, float(self.problem.dt_s), float(self.problem.t_start_s),
                                     self.geom, self.p_d, ev.mass_x, ev.cum_x, ev.mass_y, ev.cell, ev.vx, ev.vy,
                                     ev.fixed, self.run_cap, out)
-            finally:
-                nb.set_parallel_chunksize(chunksize)
             ev.evaluations += genes.shape[0]
         return out
 
