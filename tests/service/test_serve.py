@@ -96,7 +96,10 @@ def test_docs_curl_session_works_against_serve(spawn, tmp_path):
     assert re.search(r"^(200|202)$", out, re.M)
     assert '"loc":["body","optimizer","population"]' in out
     assert '"loc":["body","optimizer","algorithm"]' in out and "annealing" in out
-    assert created["id"] in out.split('"items"')[-1]  # step 9 lists it
+    # step 9 shows the newest succeeded plan: step 4's, or step 7's when that one won the race with its cancel
+    shown = out.split('"items"')[-1]
+    assert created["id"] in shown or (custom["id"] in shown
+                                      and status_of(client, custom["id"])["status"] == "succeeded")
     assert run.stderr.strip() == "", run.stderr
 
     pids = worker_pids(client)
