@@ -66,6 +66,15 @@ class Optimizer:
     (a random one is drawn and recorded when None); callback(Progress) is called after
     every iteration; cancel() is polled after every iteration and stops the run with
     :class:`Cancelled` when it returns True.
+
+    coarse_cell_m (m, optional; optimisers with ``supports_coarse``): score the initial
+    population and all but the last ``fine_iterations`` iterations on a grid of this cell side
+    (>= the problem's), then re-score the population on the problem's own grid (J of the same
+    looks, the same fixed set) and run the last iterations there. The returned path, its J and
+    its curve are always the problem's grid's; ``history`` and progress before the switch are
+    the coarse grid's J. None (the default) scores every iteration on the problem's grid.
+    Measured on a 1,500-look sortie at 0.25 m cells: half the time, J within noise
+    (bench/results/coarse_to_fine.md).
     """
 
     name: ClassVar[str] = "base"
@@ -73,6 +82,9 @@ class Optimizer:
     iterative: ClassVar[bool] = True
     #: whether it plans for a vehicle's flight model (takes ``vehicle=``): its genes are a flight plan
     uses_vehicle: ClassVar[bool] = False
+    #: whether it can score its early iterations on a coarser grid (``coarse_cell_m``): it keeps a
+    #: population in ``genes`` / ``fitness`` that :meth:`rescore` re-scores at the switch
+    supports_coarse: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -85,6 +97,8 @@ class Optimizer:
         encoding: Encoding | None = None,
         callback: Callable[[Progress], None] | None = None,
         cancel: Callable[[], bool] | None = None,
+        coarse_cell_m: float | None = None,
+        fine_iterations: int = 10,
     ):
         if isinstance(population, bool) or not isinstance(population, int) or population < 4:
             raise InvalidParameter("population", f"must be an integer >= 4, got {population!r}")
@@ -107,6 +121,57 @@ class Optimizer:
         self.best_fitness = -np.inf
         self.history: list[float] = []
         self._evaluations0 = self.evaluator.evaluations
+        self._evaluations_before = 0  # evaluations of stages already left (the coarse grid's)
+        self.coarse_cell_m, self.fine_iterations = self._check_coarse(coarse_cell_m, fine_iterations)
+        self._fine_encoding: Encoding | None = None  # set while the coarse grid scores
+        #: a seeded population's candidates while the coarse grid scores (re-scored at the switch)
+        self.seed_candidates: np.ndarray | None = None
+        if self.coarse_cell_m is not None and self.fine_iterations < self.iterations:
+            self._use_coarse_grid()
+
+    def _check_coarse(self, coarse_cell_m, fine_iterations) -> tuple[float | None, int]:
+        if isinstance(fine_iterations, bool) or not isinstance(fine_iterations, int) or fine_iterations < 0:
+            raise InvalidParameter("fine_iterations", f"must be an integer >= 0, got {fine_iterations!r}")
+        if coarse_cell_m is None:
+            return None, fine_iterations
+        if not self.supports_coarse:
+            raise InvalidParameter("coarse_cell_m", f"is not supported by {self.name} (only by optimisers that "
+                                                    "keep a population: pde, pde_seeded, flyable_pde)")
+        if isinstance(coarse_cell_m, bool) or not isinstance(coarse_cell_m, (int, float)) \
+                or not np.isfinite(coarse_cell_m) or coarse_cell_m < self.problem.cell_m:
+            raise InvalidParameter("coarse_cell_m", f"must be a finite cell side >= the grid's cell_m "
+                                                    f"({self.problem.cell_m:g} m), got {coarse_cell_m!r}")
+        return float(coarse_cell_m), fine_iterations
+
+    def _use_coarse_grid(self) -> None:
+        """Score on the coarse grid from now on; the problem's own encoding waits for the switch."""
+        fine = self.encoding
+        coarse_problem = self.problem.with_(cell_m=self.coarse_cell_m)
+        coarse = self.make_encoding(coarse_problem, FastEvaluator(coarse_problem, fixed=fine.evaluator.fixed_looks))
+        if not (np.array_equal(coarse.lower, fine.lower) and np.array_equal(coarse.upper, fine.upper)):
+            raise AssertionError("the coarse grid's genes differ from the problem's")  # the cell never shapes genes
+        self._fine_encoding = fine
+        self._set_encoding(coarse)
+
+    def _set_encoding(self, encoding: Encoding) -> None:
+        self._evaluations_before += self.evaluator.evaluations - self._evaluations0
+        self.encoding = encoding
+        self.evaluator = encoding.evaluator
+        self._evaluations0 = self.evaluator.evaluations
+
+    def to_fine_grid(self) -> None:
+        """The switch: the problem's own grid scores from now on; the population is re-scored there
+        (:meth:`rescore`) and the best is tracked anew. Nothing happens on the problem's grid already."""
+        if self._fine_encoding is None:
+            return
+        self._set_encoding(self._fine_encoding)
+        self._fine_encoding = None
+        self.best_fitness, self.best_genes = -np.inf, None
+        self.rescore()
+
+    def rescore(self) -> None:
+        """Re-score the population on the current grid (optimisers with ``supports_coarse``)."""
+        raise NotImplementedError
 
     def make_encoding(self, problem: Problem, evaluator: FastEvaluator | None) -> Encoding:
         """The encoding used when none is given: the paper's polar genes."""
@@ -115,7 +180,8 @@ class Optimizer:
     # ---------------------------------------------------------------- helpers
     @property
     def evaluations(self) -> int:
-        return self.evaluator.evaluations - self._evaluations0
+        """J evaluations of this run, on every grid it used."""
+        return self._evaluations_before + self.evaluator.evaluations - self._evaluations0
 
     def evaluate(self, genes: np.ndarray) -> np.ndarray:
         """Fitness of a (P, D) gene array, in parallel; tracks the best seen."""
@@ -136,6 +202,8 @@ class Optimizer:
         """The initial population: the best ``seed_fraction`` of the population size taken from
         ``candidates`` (genes, e.g. the IAMSAR patterns; at least one), the rest uniform."""
         fitness = self.evaluate(candidates)
+        if self._fine_encoding is not None:  # scored on the coarse grid: kept for the switch (rescore)
+            self.seed_candidates = candidates
         n_seed = max(1, min(len(candidates), int(round(seed_fraction * self.population_size))))
         best = np.argsort(-fitness, kind="stable")[:n_seed]
         uniform = self.random_genes(self.population_size - n_seed)
@@ -162,9 +230,12 @@ class Optimizer:
         self.init_population()
         self._report()
         while self.iteration < self.iterations:
+            if self.iteration >= self.iterations - self.fine_iterations:
+                self.to_fine_grid()
             self.step()
             self.iteration += 1
             self._report()
+        self.to_fine_grid()  # fine_iterations = 0: the last population's best on the problem's grid
         evaluations = self.evaluations
         decoded = self.encoding.decode(self.best_genes)
         curve = decoded.curve

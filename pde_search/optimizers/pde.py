@@ -137,6 +137,7 @@ class PolarDE(Optimizer):
     """
 
     name = "pde"
+    supports_coarse = True
 
     def __init__(self, problem, *, f_range: tuple[float, float] = (0.1, 0.4), crossover: float = 0.9, **kw):
         super().__init__(problem, **kw)
@@ -148,6 +149,20 @@ class PolarDE(Optimizer):
     def init_population(self) -> None:
         self.genes = self.random_genes(self.population_size)
         self.fitness = self.evaluate(self.genes)
+
+    def rescore(self) -> None:
+        """The population's J on the current grid. A seeded population's candidates are scored
+        there too (so the best seen, which the run returns, is at least the best seed on this
+        grid: the guarantee of ``pde_seeded`` and ``flyable_pde``), and when the best of them
+        beats every individual it takes the worst one's place, for the last iterations to refine."""
+        self.fitness = self.evaluate(self.genes)
+        if self.seed_candidates is not None:
+            seeds = self.evaluate(self.seed_candidates)
+            best, worst = int(np.argmax(seeds)), int(np.argmin(self.fitness))
+            if seeds[best] > np.max(self.fitness):
+                self.genes[worst] = self.seed_candidates[best]
+                self.fitness[worst] = seeds[best]
+            self.seed_candidates = None
 
     def step(self) -> None:
         if getattr(self, "_trial", None) is None or self._trial.shape != self.genes.shape:
