@@ -53,6 +53,9 @@ def with_fleet(job, req, settings):
         raise RequestInvalid([error(("body", "optimizer", "algorithm"),
                                     f"a fleet is planned with {FLEET_ALGORITHM} (each vehicle's flown looks); "
                                     f"got {job.algorithm!r}", "invalid_parameter", job.algorithm)])
+    if job.options.get("coarse_cell_m") is not None:
+        raise RequestInvalid([error(("body", "optimizer", "coarse_cell_m"), "not supported for a fleet yet: "
+                                    "leave it out", "invalid_parameter", job.options["coarse_cell_m"])])
     problem, frame = job.problem, job.frame
     vehicles, errs = [], []
     for i, v in enumerate(fr.vehicles):

@@ -80,12 +80,16 @@ class JobSpec:
     vehicle: Vehicle = field(default_factory=ArduCopter)
     #: several vehicles (app.fleet_planning): {"spec": pde_search.fleet.spec_to_dict(...), "rounds": n}
     fleet: dict | None = None
+    #: the optimiser's keyword options beyond the budget (:func:`optimizer_options`), e.g. coarse_cell_m
+    options: dict = field(default_factory=dict)
 
     def context(self) -> dict:
         """The plan's ``spec`` column: what the worker needs besides the problem."""
         ctx = {"vehicle": vehicle_to_spec(self.vehicle)}
         if self.fleet is not None:
             ctx["fleet"] = self.fleet
+        if self.options:
+            ctx["optimizer_options"] = self.options
         return ctx
 
 
@@ -145,6 +149,24 @@ def check_algorithm(name: str):
                                     f"unknown algorithm {name!r}; choose one of {sorted(known)}",
                                     "unknown_algorithm", name)])
     return known[name]
+
+
+def optimizer_options(opt, cell_m: float) -> dict:
+    """The optimiser's keyword options of a request's ``optimizer`` (422 naming the field): a coarse
+    grid for the early iterations needs an optimiser that keeps a population, and a cell no finer
+    than the grid's."""
+    if opt.coarse_cell_m is None:
+        return {}
+    loc = ("body", "optimizer", "coarse_cell_m")
+    if not getattr(optimizers.ALGORITHMS[opt.algorithm], "supports_coarse", False):
+        supported = sorted(n for n, c in optimizers.ALGORITHMS.items() if getattr(c, "supports_coarse", False))
+        raise RequestInvalid([error(loc, f"not supported by {opt.algorithm}; choose one of {supported}",
+                                    "invalid_parameter", opt.coarse_cell_m)])
+    if opt.coarse_cell_m < cell_m:
+        raise RequestInvalid([error(loc, f"must be >= grid.cell_m ({cell_m:g} m): the early iterations are scored "
+                                         "on a coarser grid, never a finer one", "invalid_parameter",
+                                    opt.coarse_cell_m)])
+    return {"coarse_cell_m": float(opt.coarse_cell_m), "fine_iterations": int(opt.fine_iterations)}
 
 
 def effective_budget(algorithm: str, population: int, iterations: int) -> tuple[int, int]:
@@ -364,12 +386,14 @@ def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpe
     check_sensor(problem)
     check_budget(problem, population, iterations, settings)
     check_geometry(problem, frame)
+    options = optimizer_options(opt, problem.cell_m)
     seed = _seed(opt.seed)
     normalised = req.model_dump(mode="json")
     normalised["target"]["sigma_m"] = sigma
     normalised["takeoff"] = takeoff
     normalised["optimizer"]["seed"] = seed
-    return JobSpec(req.name, normalised, problem, frame, opt.algorithm, opt.population, iterations, seed, vehicle)
+    return JobSpec(req.name, normalised, problem, frame, opt.algorithm, opt.population, iterations, seed, vehicle,
+                   options=options)
 
 
 def build_preset(req: PresetPlanRequest, settings: Settings | Budgets) -> JobSpec:
@@ -387,6 +411,7 @@ def build_preset(req: PresetPlanRequest, settings: Settings | Budgets) -> JobSpe
     problem = with_climb(problem, req.last_seen, vehicle)
     population, iterations = effective_budget(opt.algorithm, opt.population, opt.iterations)
     check_budget(problem, population, iterations, settings)
+    options = optimizer_options(opt, problem.cell_m)
     seed = _seed(opt.seed)
     normalised = req.model_dump(mode="json")
     normalised["sigma_fraction"] = (req.sigma_fraction if req.sigma_fraction is not None
@@ -395,7 +420,7 @@ def build_preset(req: PresetPlanRequest, settings: Settings | Budgets) -> JobSpe
     normalised["takeoff"] = takeoff
     normalised["looks"] = problem.looks
     return JobSpec(req.name, normalised, problem, preset.frame, opt.algorithm, opt.population, iterations, seed,
-                   vehicle)
+                   vehicle, options=options)
 
 
 def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Settings | Budgets) -> JobSpec:

@@ -79,6 +79,15 @@ class OptimizerSpec(RequestModel):
     population: int = Field(500, ge=4, le=MAX_POPULATION)
     iterations: int = Field(100, ge=0, le=MAX_ITERATIONS)
     seed: int | None = Field(None, ge=0, le=MAX_SEED, description="random seed; drawn and recorded if omitted")
+    coarse_cell_m: float | None = Field(
+        None, gt=0, le=1000,
+        description="score the initial population and all but the last fine_iterations iterations on a grid of "
+                    "this cell side (m, >= grid.cell_m), then the rest on grid.cell_m: about half the time on fine "
+                    "grids with J within noise (bench/results/coarse_to_fine.md); the plan, its J and its curve are "
+                    "always grid.cell_m's. For pde, pde_seeded and flyable_pde (a search's sorties too); not for fleets yet. "
+                    "Default: every iteration on grid.cell_m")
+    fine_iterations: int = Field(10, ge=0, le=MAX_ITERATIONS,
+                                 description="with coarse_cell_m: the last iterations, scored on grid.cell_m")
 
 
 class VehicleSpec(RequestModel):

@@ -114,7 +114,7 @@ def build_sortie(search: dict, req: SortieRequest, *, number: int, fixed: Looks,
         raise _sortie_error(exc) from None
     context = {"search_id": search["id"], "sortie": number, "earlier": earlier}
     return SortieJobSpec(spec.name, spec.request, spec.problem, spec.frame, spec.algorithm, spec.population,
-                         spec.iterations, spec.seed, spec.vehicle, fixed=fixed, search=context)
+                         spec.iterations, spec.seed, spec.vehicle, options=spec.options, fixed=fixed, search=context)
 
 
 def _preset_with_uav(spec: JobSpec, req: SortieRequest, settings: Settings) -> JobSpec:
@@ -142,7 +142,7 @@ def _preset_with_uav(spec: JobSpec, req: SortieRequest, settings: Settings) -> J
     planning.check_budget(problem, population, iterations, settings)
     request = {**spec.request, "uav": None if req.uav is None else req.uav.model_dump(mode="json"), "dt_s": dt}
     return JobSpec(spec.name, request, problem, frame, spec.algorithm, spec.population, spec.iterations, spec.seed,
-                   spec.vehicle)
+                   spec.vehicle, options=planning.optimizer_options(req.optimizer, problem.cell_m))
 
 
 # ----------------------------------------------------------------------- what was flown

@@ -52,8 +52,10 @@ ROOT = Path(__file__).resolve().parent.parent
 PAPER_MATLAB_S = {"1": 246, "2": 234, "3": 516, "4": 523, "5": 907, "6": 1668}
 #: issue 8's targets: whole `pde-search plan` at the paper budget, warm cache, this 2-core machine (s)
 TARGETS = {("1", None, 1.0): 1.0, ("6", None, 1.0): 3.0, ("6", 1500, 1.0): 5.0, ("6", 1500, 0.25): 10.0}
-CLI_RUNS = [("1", None, 1.0), ("2", None, 1.0), ("3", None, 1.0), ("4", None, 1.0), ("5", None, 1.0),
-            ("6", None, 1.0), ("6", 1500, 1.0), ("6", 1500, 0.25)]
+#: (scenario, looks or None, cell (m), coarse cell (m) or None: `--coarse-cell-m`, the first 90 iterations on it)
+CLI_RUNS = [("1", None, 1.0, None), ("2", None, 1.0, None), ("3", None, 1.0, None), ("4", None, 1.0, None),
+            ("5", None, 1.0, None), ("6", None, 1.0, None), ("6", 1500, 1.0, None), ("6", 1500, 0.25, None),
+            ("6", 1500, 0.25, 1.0)]
 
 
 def problem_of(scenario: str, looks: int | None = None, cell: float = 1.0, static: bool = False):
@@ -258,14 +260,17 @@ def cli_table(lines: list[str], seeds: int) -> None:
               f"numba's on-disk cache warm. {numba.config.NUMBA_NUM_THREADS} planner threads; the 1,500-look rows "
               "are a 25-minute sortie at 1 s per look on scenario 6's map (its 5 m/s drift included). "
               "CPU = user + system time of the command. *1 thread*: the same command with `--threads 1` (one "
-              "seed), the CPU work, which a loaded machine disturbs much less than the wall time of two threads.",
+              "seed), the CPU work, which a loaded machine disturbs much less than the wall time of two threads. "
+              "The last row scores the first 90 iterations on 1 m cells (`--coarse-cell-m 1`, opt-in; its J on "
+              "0.25 m against the plain run's: bench/results/coarse_to_fine.md).",
               "",
               "| scenario | looks | cell (m) | wall (s), mean | min | max | CPU (s), mean | 1 thread (s) | idealised J (mean) | "
               "paper, MATLAB (s) | target |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "plan.geojson")
-        for name, looks, cell in CLI_RUNS:
+        for name, looks, cell, coarse in CLI_RUNS:
             extra = ([] if looks is None else ["--looks", str(looks)]) + ([] if cell == 1.0 else ["--cell-m", f"{cell:g}"])
+            extra += [] if coarse is None else ["--coarse-cell-m", f"{coarse:g}"]
             cmd = [sys.executable, "-m", "pde_search.cli", "plan", "--quiet", "--algorithm", "pde", "--out", out,
                    "--scenario", name, *extra]
             walls, cpus, js = [], [], []
@@ -285,7 +290,8 @@ def cli_table(lines: list[str], seeds: int) -> None:
                                                                           else "MISSED"))
             n_looks = looks or get_preset(name).looks
             paper = PAPER_MATLAB_S[name] if looks is None and cell == 1.0 else ""
-            lines.append(f"| {name} | {n_looks} | {cell:g} | {statistics.mean(walls):.2f} | {min(walls):.2f} | "
+            cell_text = f"{cell:g}" if coarse is None else f"{cell:g}, `--coarse-cell-m {coarse:g}`"
+            lines.append(f"| {name} | {n_looks} | {cell_text} | {statistics.mean(walls):.2f} | {min(walls):.2f} | "
                          f"{max(walls):.2f} | {statistics.mean(cpus):.2f} | {one:.2f} | {statistics.mean(js):.5f} | {paper} | "
                          f"{verdict} |")
             print(lines[-1], flush=True)

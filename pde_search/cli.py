@@ -130,10 +130,11 @@ def _request_from_flags(args) -> dict:
 
 
 def _apply_overrides(req: dict, args) -> dict:
-    """--algorithm/--population/--iterations/--seed/--cell-m, when given, override the request's."""
+    """--algorithm/--population/--iterations/--seed/--coarse-cell-m/--fine-iterations/--cell-m, when given,
+    override the request's."""
     opt = dict(req.get("optimizer") or {})
     for flag, key in (("algorithm", "algorithm"), ("population", "population"), ("iterations", "iterations"),
-                      ("seed", "seed")):
+                      ("seed", "seed"), ("coarse_cell_m", "coarse_cell_m"), ("fine_iterations", "fine_iterations")):
         if getattr(args, flag) is not None:
             opt[key] = getattr(args, flag)
     req = dict(req)
@@ -257,7 +258,8 @@ def _cmd_plan(args) -> int:
             fixed, earlier = earlier_sorties(load_after(args.after), job.frame)
         plan = _plan_until_done_or_interrupted(job.problem, job.frame, args, algorithm=job.algorithm,
                                                population=job.population, iterations=job.iterations, seed=job.seed,
-                                               vehicle=job.vehicle, fixed=fixed if args.after else None)
+                                               vehicle=job.vehicle, fixed=fixed if args.after else None,
+                                               **job.options)
         doc = plan_geojson(plan)
         if args.after:
             from .sortie_geojson import add_search
@@ -384,6 +386,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=None, help="default 100")
     p.add_argument("--seed", type=int, default=None, help="random seed (recorded in the plan; random if omitted)")
     p.add_argument("--cell-m", type=float, default=None, help="grid cell side in metres (default 1)")
+    p.add_argument("--coarse-cell-m", type=float, default=None,
+                   help="score all but the last --fine-iterations iterations on cells of this side (m, >= --cell-m); "
+                        "the plan and its J stay --cell-m's. E.g. --cell-m 0.25 --coarse-cell-m 1: about half the "
+                        "time, J within noise (bench/results/coarse_to_fine.md)")
+    p.add_argument("--fine-iterations", type=int, default=None,
+                   help="with --coarse-cell-m: the last iterations, on --cell-m (default 10)")
     p.add_argument("--threads", type=int, default=None, help="planner threads (default: all cores)")
     p.add_argument("--after", action="append", default=[], metavar="LOOKS.json",
                    help="a sortie of a search: the looks an earlier sortie flew (pde-search looks/flown --out), "

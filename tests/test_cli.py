@@ -52,6 +52,20 @@ def test_sigma_fraction_and_cell(tmp_path: Path):
     assert prob["sigma_m"] == pytest.approx(60) and prob["cell_m"] == 2
 
 
+def test_coarse_cell_scores_the_early_iterations_on_a_coarser_grid(tmp_path: Path):
+    plain, coarse = tmp_path / "plain.geojson", tmp_path / "coarse.geojson"
+    common = ("plan", "--scenario", "experiment", "--algorithm", "pde", "--cell-m", "0.25", "--population", "12",
+              "--iterations", "3", "--seed", "1", "--quiet")
+    run(*common, "--out", str(plain))
+    run(*common, "--coarse-cell-m", "1", "--fine-iterations", "1", "--out", str(coarse))
+    a, b = json.loads(plain.read_text())["plan"], json.loads(coarse.read_text())["plan"]
+    assert b["problem"]["cell_m"] == 0.25  # the plan is the requested grid's
+    assert b["evaluations"] == a["evaluations"] + 12  # the population re-scored at the switch
+    r = run(*common, "--coarse-cell-m", "0.1", "--out", str(coarse), check=False)
+    assert r.returncode == 2 and "optimizer.coarse_cell_m" in r.stderr and "grid.cell_m" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
 def test_bad_input_is_a_clear_error(tmp_path: Path):
     r = run("plan", "--scenario", "1", "--sigma-fraction", "-1", "--out", str(tmp_path / "x"), check=False)
     assert r.returncode == 2 and "sigma_fraction" in r.stderr and "Traceback" not in r.stderr

@@ -236,7 +236,8 @@ class Worker:
                     fixed = Looks.from_dict(job.spec["fixed"]) if search else None
                     plan = make_plan(problem, frame, algorithm=job.algorithm, population=job.population,
                                      iterations=job.iterations, seed=job.seed, vehicle=vehicle, fixed=fixed,
-                                     callback=callback, cancel=cancel, threads=self.threads)
+                                     callback=callback, cancel=cancel, threads=self.threads,
+                                     **((job.spec or {}).get("optimizer_options") or {}))
                     doc = plan_geojson(plan)
                     if search:
                         add_search(doc, plan, sortie=search["sortie"], earlier=search["earlier"])

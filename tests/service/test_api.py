@@ -33,7 +33,8 @@ def test_post_returns_202_with_location_and_links(client):
     assert plan["created_at"].endswith("Z") and plan["started_at"] is None and plan["finished_at"] is None
     # normalised: the preset's sigma fraction and every default written out
     assert plan["request"] == {"name": None, "scenario": "experiment", "sigma_fraction": 0.25,
-                               "optimizer": {"algorithm": "flyable_pde", "population": 40, "iterations": 10, "seed": 1},
+                               "optimizer": {"algorithm": "flyable_pde", "population": 40, "iterations": 10, "seed": 1,
+                                             "coarse_cell_m": None, "fine_iterations": 10},
                                "grid": {"cell_m": 1.0}, "last_seen": None, "takeoff": None, "looks": 30,
                                "vehicle": {"autopilot": "ardupilot", "params": {}}}
     assert plan["problem"]["mu0_xy"] == [50.0, 70.0] and plan["problem"]["sigma_m"] == 20.0

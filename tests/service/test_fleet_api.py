@@ -186,6 +186,16 @@ def test_fleet_needs_the_flyable_planner(client):
     assert r.json()["detail"][0]["loc"] == ["body", "optimizer", "algorithm"]
 
 
+def test_fleet_refuses_a_coarse_grid(client):
+    body = fleet_request()
+    body["optimizer"]["coarse_cell_m"] = 2.0
+    r = client.post("/plans", json=body)
+    assert r.status_code == 422
+    assert r.json()["detail"][0]["loc"] == ["body", "optimizer", "coarse_cell_m"]
+    assert "fleet" in r.json()["detail"][0]["msg"]
+    assert client.get("/plans").json()["total"] == 0
+
+
 def test_the_documented_fleet_request_is_accepted(client):
     from .conftest import REPO
     import re
