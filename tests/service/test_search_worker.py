@@ -60,11 +60,15 @@ def test_two_sorties_the_second_planned_against_the_first(sqlite_url, start_api,
     assert r.json()["flown"]["source"] == "as_planned" and r.json()["flown"]["looks"] == doc1["plan"]["mission"]["looks"]
     assert r.json()["flown"]["standing"]["cumulative_detection_probability"] == pytest.approx(j1, abs=1e-9)
 
-    s2 = c.post(f"/searches/{sid}/sorties", json={"takeoff": "2024-05-01T10:01:00Z", "optimizer": OPT,
-                                                  "uav": UAV, "looks": 40}).json()
+    # sortie 2 scores its early iterations on 2 m cells (with sortie 1's looks fixed there too); what its
+    # plan reports is still the 1 m grid's, checked against the oracle below
+    s2 = c.post(f"/searches/{sid}/sorties", json={"takeoff": "2024-05-01T10:01:00Z", "uav": UAV, "looks": 40,
+                                                  "optimizer": {**OPT, "coarse_cell_m": 2.0, "fine_iterations": 3}})
+    s2 = s2.json()
     assert s2["fixed_looks"] == r.json()["flown"]["looks"]
     plan2 = wait_status(c, s2["plan_id"], ("succeeded", "failed"), 90)
     assert plan2["status"] == "succeeded", plan2["error"]
+    assert plan2["request"]["optimizer"]["coarse_cell_m"] == 2.0
     doc2 = c.get(f"/plans/{s2['plan_id']}.geojson").json()
     search2 = doc2["plan"]["search"]
 
