@@ -83,7 +83,7 @@ class OptimizerSpec(RequestModel):
         None, gt=0, le=1000,
         description="score the initial population and all but the last fine_iterations iterations on a grid of "
                     "this cell side (m, >= grid.cell_m), then the rest on grid.cell_m: about half the time on fine "
-                    "grids with J within noise (bench/results/coarse_to_fine.md); the plan, its J and its curve are "
+                    "grids, J within noise for pde, 0.6 % lower for flyable_pde (bench/results/coarse_to_fine.md); the plan, its J and its curve are "
                     "always grid.cell_m's. For pde, pde_seeded and flyable_pde (a search's sorties too); not for fleets yet. "
                     "Default: every iteration on grid.cell_m")
     fine_iterations: int = Field(10, ge=0, le=MAX_ITERATIONS,

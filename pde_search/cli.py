@@ -389,7 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--coarse-cell-m", type=float, default=None,
                    help="score all but the last --fine-iterations iterations on cells of this side (m, >= --cell-m); "
                         "the plan and its J stay --cell-m's. E.g. --cell-m 0.25 --coarse-cell-m 1: about half the "
-                        "time, J within noise (bench/results/coarse_to_fine.md)")
+                        "time; J within noise for pde, 0.6 %% lower for flyable_pde (bench/results/coarse_to_fine.md)")
     p.add_argument("--fine-iterations", type=int, default=None,
                    help="with --coarse-cell-m: the last iterations, on --cell-m (default 10)")
     p.add_argument("--threads", type=int, default=None, help="planner threads (default: all cores)")

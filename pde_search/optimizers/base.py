@@ -73,8 +73,8 @@ class Optimizer:
     looks, the same fixed set) and run the last iterations there. The returned path, its J and
     its curve are always the problem's grid's; ``history`` and progress before the switch are
     the coarse grid's J. None (the default) scores every iteration on the problem's grid.
-    Measured on a 1,500-look sortie at 0.25 m cells: half the time, J within noise
-    (bench/results/coarse_to_fine.md).
+    Measured on a 1,500-look sortie at 0.25 m cells with 1 m coarse cells: about half the time;
+    J within noise for ``pde``, 0.6 % lower for ``flyable_pde`` (bench/results/coarse_to_fine.md).
     """
 
     name: ClassVar[str] = "base"
