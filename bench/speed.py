@@ -268,6 +268,10 @@ def cli_table(lines: list[str], seeds: int) -> None:
               "paper, MATLAB (s) | target |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "plan.geojson")
+        # untimed: a kernel whose module changed since the last run recompiles here, not in a timed row
+        subprocess.run([sys.executable, "-m", "pde_search.cli", "plan", "--quiet", "--algorithm", "pde", "--out", out,
+                        "--scenario", "1", "--population", "4", "--iterations", "1", "--coarse-cell-m", "2",
+                        "--seed", "0"], check=True, capture_output=True)
         for name, looks, cell, coarse in CLI_RUNS:
             extra = ([] if looks is None else ["--looks", str(looks)]) + ([] if cell == 1.0 else ["--cell-m", f"{cell:g}"])
             extra += [] if coarse is None else ["--coarse-cell-m", f"{coarse:g}"]
