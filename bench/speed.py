@@ -239,6 +239,13 @@ def cli(args: list[str], env=None) -> float:
     return time.perf_counter() - t0
 
 
+def compile_bytecode() -> None:
+    """Write the .pyc files of the planner's and the service's modules (``compileall``; an installed
+    package has them), so that timed commands read bytecode instead of compiling the sources."""
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "pde_search"), str(ROOT / "app")],
+                   check=True, capture_output=True)
+
+
 def machine_speed_us() -> tuple[float, float]:
     """This machine's speed now, on the same work every run: us per J of 500 fixed random paths of
     scenario 6, on one thread (its CPU time, min of 5) and on all threads (wall, min of 3). A wall
@@ -257,7 +264,8 @@ def cli_table(lines: list[str], seeds: int) -> None:
               "`pde-search plan --algorithm pde --scenario N [--looks L] [--cell-m C] --seed S --out plan.geojson "
               "--quiet`: the paper's PDE (issue 8's targets are the evaluator's; the default `flyable_pde` also flies "
               "every candidate through the flight model, bench/results/flyable.md), Np = 500, 100 iterations (50,500 evaluations), the whole command timed (wall) with start-up, "
-              f"numba's on-disk cache warm. {numba.config.NUMBA_NUM_THREADS} planner threads; the 1,500-look rows "
+              f"numba's on-disk cache warm, the modules' bytecode written (as installed). "
+              f"{numba.config.NUMBA_NUM_THREADS} planner threads; the 1,500-look rows "
               "are a 25-minute sortie at 1 s per look on scenario 6's map (its 5 m/s drift included). "
               "CPU = user + system time of the command. *1 thread*: the same command with `--threads 1` (one "
               "seed), the CPU work, which a loaded machine disturbs much less than the wall time of two threads. "
@@ -268,7 +276,10 @@ def cli_table(lines: list[str], seeds: int) -> None:
               "paper, MATLAB (s) | target |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "plan.geojson")
-        # untimed: a kernel whose module changed since the last run recompiles here, not in a timed row
+        # untimed: a kernel whose module changed since the last run recompiles here, not in a timed row;
+        # and the bytecode of our modules is written, as an installed package has it (a session that sets
+        # PYTHONDONTWRITEBYTECODE would otherwise compile them from source in every timed command, ~0.08 s)
+        compile_bytecode()
         subprocess.run([sys.executable, "-m", "pde_search.cli", "plan", "--quiet", "--algorithm", "pde", "--out", out,
                         "--scenario", "1", "--population", "4", "--iterations", "1", "--coarse-cell-m", "2",
                         "--seed", "0"], check=True, capture_output=True)
@@ -314,6 +325,7 @@ def startup_table(lines: list[str]) -> None:
               "pyproj and loads its kernels from numba's cache (the first kernel costs ~0.15 s of numba set-up "
               "whatever it is); `--help` and `scenarios` import none of them.", "",
               "| command | warm cache (s) |", "|---|---|"]
+    compile_bytecode()
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "x.geojson")
         tiny = ["plan", "--scenario", "1", "--population", "4", "--iterations", "0", "--out", out, "--quiet"]
