@@ -151,22 +151,32 @@ def check_algorithm(name: str):
     return known[name]
 
 
-def optimizer_options(opt, cell_m: float) -> dict:
+def optimizer_options(opt, problem: Problem) -> dict:
     """The optimiser's keyword options of a request's ``optimizer`` (422 naming the field): a coarse
-    grid for the early iterations needs an optimiser that keeps a population, and a cell no finer
-    than the grid's."""
+    grid for the early iterations needs an optimiser that keeps a population, a cell no finer than
+    the grid's, and the grid's own rules (not larger than the area nor than the camera footprint)."""
     if opt.coarse_cell_m is None:
         return {}
     loc = ("body", "optimizer", "coarse_cell_m")
+    coarse = float(opt.coarse_cell_m)
+
+    def refuse(msg: str):
+        return RequestInvalid([error(loc, msg, "invalid_parameter", opt.coarse_cell_m)])
+
     if not getattr(optimizers.ALGORITHMS[opt.algorithm], "supports_coarse", False):
         supported = sorted(n for n, c in optimizers.ALGORITHMS.items() if getattr(c, "supports_coarse", False))
-        raise RequestInvalid([error(loc, f"not supported by {opt.algorithm}; choose one of {supported}",
-                                    "invalid_parameter", opt.coarse_cell_m)])
-    if opt.coarse_cell_m < cell_m:
-        raise RequestInvalid([error(loc, f"must be >= grid.cell_m ({cell_m:g} m): the early iterations are scored "
-                                         "on a coarser grid, never a finer one", "invalid_parameter",
-                                    opt.coarse_cell_m)])
-    return {"coarse_cell_m": float(opt.coarse_cell_m), "fine_iterations": int(opt.fine_iterations)}
+        raise refuse(f"not supported by {opt.algorithm}; choose one of {supported}")
+    if coarse < problem.cell_m:
+        raise refuse(f"must be >= grid.cell_m ({problem.cell_m:g} m): the early iterations are scored on a coarser "
+                     "grid, never a finer one")
+    try:
+        problem.with_(cell_m=coarse)
+    except InvalidParameter as exc:
+        raise refuse(str(exc).removeprefix("cell_m: ")) from None
+    if problem.footprint.area_m2 < coarse**2:
+        raise refuse(f"a coarse cell ({coarse:g} m x {coarse:g} m) is larger than the camera footprint "
+                     f"({problem.footprint.area_m2:.4g} m^2): no look could cover a cell; use a smaller coarse_cell_m")
+    return {"coarse_cell_m": coarse, "fine_iterations": int(opt.fine_iterations)}
 
 
 def effective_budget(algorithm: str, population: int, iterations: int) -> tuple[int, int]:
@@ -386,7 +396,7 @@ def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpe
     check_sensor(problem)
     check_budget(problem, population, iterations, settings)
     check_geometry(problem, frame)
-    options = optimizer_options(opt, problem.cell_m)
+    options = optimizer_options(opt, problem)
     seed = _seed(opt.seed)
     normalised = req.model_dump(mode="json")
     normalised["target"]["sigma_m"] = sigma
@@ -411,7 +421,7 @@ def build_preset(req: PresetPlanRequest, settings: Settings | Budgets) -> JobSpe
     problem = with_climb(problem, req.last_seen, vehicle)
     population, iterations = effective_budget(opt.algorithm, opt.population, opt.iterations)
     check_budget(problem, population, iterations, settings)
-    options = optimizer_options(opt, problem.cell_m)
+    options = optimizer_options(opt, problem)
     seed = _seed(opt.seed)
     normalised = req.model_dump(mode="json")
     normalised["sigma_fraction"] = (req.sigma_fraction if req.sigma_fraction is not None

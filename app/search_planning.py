@@ -142,7 +142,7 @@ def _preset_with_uav(spec: JobSpec, req: SortieRequest, settings: Settings) -> J
     planning.check_budget(problem, population, iterations, settings)
     request = {**spec.request, "uav": None if req.uav is None else req.uav.model_dump(mode="json"), "dt_s": dt}
     return JobSpec(spec.name, request, problem, frame, spec.algorithm, spec.population, spec.iterations, spec.seed,
-                   spec.vehicle, options=planning.optimizer_options(req.optimizer, problem.cell_m))
+                   spec.vehicle, options=planning.optimizer_options(req.optimizer, problem))
 
 
 # ----------------------------------------------------------------------- what was flown

@@ -75,6 +75,7 @@ def test_fixed_looks_count_on_both_grids(fine):
     ({"coarse_cell_m": 0.25}, "coarse_cell_m"),  # finer than the grid
     ({"coarse_cell_m": float("nan")}, "coarse_cell_m"),
     ({"coarse_cell_m": True}, "coarse_cell_m"),
+    ({"coarse_cell_m": 700.0}, "coarse_cell_m: must not exceed the area"),  # scenario 1's map is 600 m
     ({"coarse_cell_m": 2.0, "fine_iterations": -1}, "fine_iterations"),
     ({"coarse_cell_m": 2.0, "fine_iterations": 1.5}, "fine_iterations"),
 ])

@@ -141,6 +141,10 @@ class Optimizer:
                 or not np.isfinite(coarse_cell_m) or coarse_cell_m < self.problem.cell_m:
             raise InvalidParameter("coarse_cell_m", f"must be a finite cell side >= the grid's cell_m "
                                                     f"({self.problem.cell_m:g} m), got {coarse_cell_m!r}")
+        try:
+            self.problem.with_(cell_m=float(coarse_cell_m))  # the coarse grid's own rules (area, cells per side)
+        except InvalidParameter as exc:
+            raise InvalidParameter("coarse_cell_m", str(exc).removeprefix("cell_m: ")) from None
         return float(coarse_cell_m), fine_iterations
 
     def _use_coarse_grid(self) -> None:

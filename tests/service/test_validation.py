@@ -82,6 +82,8 @@ BAD = [
     ("compute budget", mutated(("optimizer.population", 10_000), ("optimizer.iterations", 10_000)), "optimizer"),
     ("coarse grid finer than the grid", mutated(("optimizer.coarse_cell_m", 0.5)), "optimizer.coarse_cell_m"),
     ("zero coarse cell", mutated(("optimizer.coarse_cell_m", 0)), "optimizer.coarse_cell_m"),
+    ("coarse cell larger than the area", mutated(("optimizer.coarse_cell_m", 200)), "optimizer.coarse_cell_m"),
+    ("coarse cell larger than the footprint", mutated(("optimizer.coarse_cell_m", 30)), "optimizer.coarse_cell_m"),
     ("coarse grid for an optimiser without a population", mutated(("optimizer.algorithm", "pso"),
                                                                   ("optimizer.coarse_cell_m", 2)),
      "optimizer.coarse_cell_m"),
