@@ -152,31 +152,23 @@ def check_algorithm(name: str):
 
 
 def optimizer_options(opt, problem: Problem) -> dict:
-    """The optimiser's keyword options of a request's ``optimizer`` (422 naming the field): a coarse
-    grid for the early iterations needs an optimiser that keeps a population, a cell no finer than
-    the grid's, and the grid's own rules (not larger than the area nor than the camera footprint)."""
+    """The optimiser's keyword options of a request's ``optimizer`` (422 naming the field): the
+    core's rules for a coarse grid (``Optimizer.check_coarse``), and the service's rule for any grid
+    (as :func:`check_sensor` for grid.cell_m): a cell no larger than the camera footprint."""
     if opt.coarse_cell_m is None:
         return {}
-    loc = ("body", "optimizer", "coarse_cell_m")
-    coarse = float(opt.coarse_cell_m)
-
-    def refuse(msg: str):
-        return RequestInvalid([error(loc, msg, "invalid_parameter", opt.coarse_cell_m)])
-
-    if not getattr(optimizers.ALGORITHMS[opt.algorithm], "supports_coarse", False):
-        supported = sorted(n for n, c in optimizers.ALGORITHMS.items() if getattr(c, "supports_coarse", False))
-        raise refuse(f"not supported by {opt.algorithm}; choose one of {supported}")
-    if coarse < problem.cell_m:
-        raise refuse(f"must be >= grid.cell_m ({problem.cell_m:g} m): the early iterations are scored on a coarser "
-                     "grid, never a finer one")
     try:
-        problem.with_(cell_m=coarse)
+        coarse, fine = optimizers.ALGORITHMS[opt.algorithm].check_coarse(problem, opt.coarse_cell_m,
+                                                                         opt.fine_iterations)
     except InvalidParameter as exc:
-        raise refuse(str(exc).removeprefix("cell_m: ")) from None
+        raise RequestInvalid([error(("body", "optimizer", exc.field), exc.reason, "invalid_parameter",
+                                    getattr(opt, exc.field))]) from None
     if problem.footprint.area_m2 < coarse**2:
-        raise refuse(f"a coarse cell ({coarse:g} m x {coarse:g} m) is larger than the camera footprint "
-                     f"({problem.footprint.area_m2:.4g} m^2): no look could cover a cell; use a smaller coarse_cell_m")
-    return {"coarse_cell_m": coarse, "fine_iterations": int(opt.fine_iterations)}
+        raise RequestInvalid([error(("body", "optimizer", "coarse_cell_m"),
+                                    f"a coarse cell ({coarse:g} m x {coarse:g} m) is larger than the camera footprint "
+                                    f"({problem.footprint.area_m2:.4g} m^2): no look could cover a cell; use a smaller "
+                                    "coarse_cell_m", "invalid_parameter", opt.coarse_cell_m)])
+    return {"coarse_cell_m": coarse, "fine_iterations": fine}
 
 
 def effective_budget(algorithm: str, population: int, iterations: int) -> tuple[int, int]:

@@ -122,29 +122,35 @@ class Optimizer:
         self.history: list[float] = []
         self._evaluations0 = self.evaluator.evaluations
         self._evaluations_before = 0  # evaluations of stages already left (the coarse grid's)
-        self.coarse_cell_m, self.fine_iterations = self._check_coarse(coarse_cell_m, fine_iterations)
+        self.coarse_cell_m, self.fine_iterations = self.check_coarse(problem, coarse_cell_m, fine_iterations)
         self._fine_encoding: Encoding | None = None  # set while the coarse grid scores
         #: a seeded population's candidates while the coarse grid scores (re-scored at the switch)
         self.seed_candidates: np.ndarray | None = None
         if self.coarse_cell_m is not None and self.fine_iterations < self.iterations:
             self._use_coarse_grid()
 
-    def _check_coarse(self, coarse_cell_m, fine_iterations) -> tuple[float | None, int]:
+    @classmethod
+    def check_coarse(cls, problem: Problem, coarse_cell_m, fine_iterations=10) -> tuple[float | None, int]:
+        """(coarse_cell_m as a float or None, fine_iterations) if this optimiser can score ``problem``'s
+        early iterations on that grid; else :class:`InvalidParameter` naming the parameter. The rules:
+        an optimiser with ``supports_coarse``, a finite cell no finer than the problem's, and the grid's
+        own rules for it (no larger than the area, not too many cells per side)."""
         if isinstance(fine_iterations, bool) or not isinstance(fine_iterations, int) or fine_iterations < 0:
             raise InvalidParameter("fine_iterations", f"must be an integer >= 0, got {fine_iterations!r}")
         if coarse_cell_m is None:
             return None, fine_iterations
-        if not self.supports_coarse:
-            raise InvalidParameter("coarse_cell_m", f"is not supported by {self.name} (only by optimisers that "
+        if not cls.supports_coarse:
+            raise InvalidParameter("coarse_cell_m", f"is not supported by {cls.name} (only by optimisers that "
                                                     "keep a population: pde, pde_seeded, flyable_pde)")
         if isinstance(coarse_cell_m, bool) or not isinstance(coarse_cell_m, (int, float)) \
-                or not np.isfinite(coarse_cell_m) or coarse_cell_m < self.problem.cell_m:
-            raise InvalidParameter("coarse_cell_m", f"must be a finite cell side >= the grid's cell_m "
-                                                    f"({self.problem.cell_m:g} m), got {coarse_cell_m!r}")
+                or not np.isfinite(coarse_cell_m) or coarse_cell_m < problem.cell_m:
+            raise InvalidParameter("coarse_cell_m", f"must be a finite cell side >= the grid's (grid.cell_m, "
+                                                    f"{problem.cell_m:g} m): the early iterations are scored on a "
+                                                    f"coarser grid, never a finer one; got {coarse_cell_m!r}")
         try:
-            self.problem.with_(cell_m=float(coarse_cell_m))  # the coarse grid's own rules (area, cells per side)
+            problem.with_(cell_m=float(coarse_cell_m))  # the coarse grid's own rules (area, cells per side)
         except InvalidParameter as exc:
-            raise InvalidParameter("coarse_cell_m", str(exc).removeprefix("cell_m: ")) from None
+            raise InvalidParameter("coarse_cell_m", exc.reason) from None
         return float(coarse_cell_m), fine_iterations
 
     def _use_coarse_grid(self) -> None:
