@@ -66,10 +66,11 @@ def sortie_context(db: Session, search_id: str) -> dict:
     order (409 when one has no record of what it flew; a sortie whose plan failed or was cancelled and that
     has none was not flown: it adds no looks and does not block)."""
     search = get_search(db, search_id)
-    sorties, flown = sorties_of(db, search_id), flown_of(db, search_id)
-    status = dict(db.execute(select(PlanRow.id, PlanRow.status).where(PlanRow.id.in_([s.plan_id for s in sorties])))
+    every = sorties_of(db, search_id)  # one read: the next number and the blocking check see the same sorties
+    flown = flown_of(db, search_id)
+    status = dict(db.execute(select(PlanRow.id, PlanRow.status).where(PlanRow.id.in_([s.plan_id for s in every])))
                   .all())
-    sorties = [s for s in sorties if s.id in flown or status.get(s.plan_id) not in (FAILED, CANCELLED)]
+    sorties = [s for s in every if s.id in flown or status.get(s.plan_id) not in (FAILED, CANCELLED)]
     missing = [s.number for s in sorties if s.id not in flown]
     if missing:
         raise Conflict(f"sortie {missing[0]} of search {search_id} has no record of what it flew: POST "
@@ -77,13 +78,15 @@ def sortie_context(db: Session, search_id: str) -> dict:
     earlier = [{"sortie": s.number, "looks": flown[s.id].n_looks, "source": flown[s.id].source,
                 "track": flown[s.id].track} for s in sorties]
     looks = Looks.concat([Looks.from_dict(flown[s.id].looks) for s in sorties])
-    return {"search": {"id": search.id, "request": search.request}, "number": len(sorties_of(db, search_id)) + 1,
+    return {"search": {"id": search.id, "request": search.request}, "number": (every[-1].number if every else 0) + 1,
             "earlier": earlier, "fixed": looks}
 
 
 def create_sortie(db: Session, search_id: str, number: int, spec: SortieJobSpec, request: dict, takeoff_utc: float,
                   *, max_attempts: int) -> SortieRow:
-    """The sortie's plan (queued) and the sortie, in one transaction (409 if another sortie took the number)."""
+    """The sortie's plan (queued) and the sortie, in one transaction (409 if another sortie took the number: the
+    unique (search, number) constraint decides a burst; ``number`` comes from the same read of the sorties as the
+    check that every earlier one has its flight recorded, :func:`sortie_context`)."""
     plan = store.create_plan(db, spec, max_attempts=max_attempts, commit=False)
     row = SortieRow(search_id=search_id, number=number, created_at=utcnow(), plan_id=plan.id, request=request,
                     takeoff_utc=takeoff_utc, fixed_looks=len(spec.fixed))
@@ -107,7 +110,7 @@ def get_sortie(db: Session, search_id: str, number: int) -> SortieRow:
 
 def flight_context(db: Session, search_id: str, number: int) -> dict:
     """What recording sortie ``number``'s flight needs: its plan (problem, frame, status, GeoJSON), the search's
-    last-seen time, and the earlier sorties' flown looks (409 if this sortie's flight is already recorded)."""
+    last-seen time, and every other recorded flight's looks (409 if this sortie's flight is already recorded)."""
     search = get_search(db, search_id)
     sortie = get_sortie(db, search_id, number)
     flown = flown_of(db, search_id)
@@ -115,8 +118,10 @@ def flight_context(db: Session, search_id: str, number: int) -> dict:
         raise Conflict(f"sortie {number} of search {search_id} already has its flight recorded "
                        f"({flown[sortie.id].source}, sha256 {flown[sortie.id].sha256}); flown looks are append-only")
     plan = db.get(PlanRow, sortie.plan_id)
+    # every other recorded flight, in sortie order: a cancelled sortie that flew after all may be recorded after
+    # a later one, and the standing stored with it counts both (the search's standing is the newest record's)
     earlier = Looks.concat([Looks.from_dict(flown[s.id].looks) for s in sorties_of(db, search_id)
-                            if s.number < number and s.id in flown])
+                            if s.id != sortie.id and s.id in flown])
     return {"search_problem": search.problem, "last_seen_utc": search.last_seen_utc, "sortie_id": sortie.id,
             "plan_status": plan.status, "plan_geojson": plan.result_geojson, "problem": plan.problem,
             "frame": plan.frame, "earlier": earlier}
@@ -163,7 +168,8 @@ def search_view(db: Session, search_id: str, root: str = "") -> dict:
     row = get_search(db, search_id)
     sorties, flown = sorties_of(db, search_id), flown_of(db, search_id)
     plans = {p.id: p for p in db.scalars(select(PlanRow).where(PlanRow.id.in_([s.plan_id for s in sorties])))}
-    recorded = [flown[s.id] for s in sorties if s.id in flown]
+    recorded = sorted((flown[s.id] for s in sorties if s.id in flown), key=lambda r: r.id)
+    # the newest record's standing counts every flight recorded before it, whichever sortie it is
     now = recorded[-1].standing if recorded else {"cumulative_detection_probability": 0.0, "p_undetected": 1.0,
                                                   "p_undetected_in_area": None, "at_s": 0.0, "flown_looks": 0}
     if now["p_undetected_in_area"] is None:
