@@ -53,6 +53,10 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(64 * 1024, ge=1, description="largest accepted request body (bytes) -> 413")
     max_log_bytes: int = Field(64 * 1024 * 1024, ge=1, description="largest flight log accepted by POST "
                                "/searches/{id}/sorties/{n}/log (bytes) -> 413")
+    log_parse_timeout_s: float = Field(60.0, gt=0, le=3600, description="a flight log is parsed in a child process "
+                                       "killed after this long (s) -> 422 naming log")
+    log_parse_workers: int = Field(2, ge=1, le=64, description="flight logs parsed at once (child processes); "
+                                   "more uploads wait for a slot")
     compute_budget: float = Field(
         2.0e10, gt=0,
         description="largest looks x population x (iterations + 1) x runs per look accepted (-> 422); a run is "

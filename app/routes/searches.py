@@ -13,11 +13,10 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
-from pde_search.geo import LocalFrame
 from pde_search.model.looks import Looks
 from pde_search.model.problem import Problem
 
-from .. import search_planning, search_store
+from .. import log_ingest, search_planning, search_store
 from ..db import Database
 from ..deps import get_database, require_read_token, require_token
 from ..errors import RequestInvalid, error
@@ -89,17 +88,18 @@ async def create_sortie(search_id: str, body: SortieRequest, request: Request, r
 
 
 async def _record(database: Database, search_id: str, number: int, make_flown, root: str) -> tuple[dict, dict]:
+    """make_flown(ctx) -> Flown, awaited: the flight context's 409/404 come before any parsing."""
     try:
         ctx = await database.run(search_store.flight_context, search_id, number)
     except _MISSING as exc:
         raise _http(exc) from None
+    flown = await make_flown(ctx)
 
     def work():
-        flown = make_flown(ctx)
         everything = Looks.concat([ctx["earlier"], flown.looks])
-        return flown, search_planning.standing(Problem.from_dict(ctx["search_problem"]), everything)
+        return search_planning.standing(Problem.from_dict(ctx["search_problem"]), everything)
 
-    flown, standing = await run_in_threadpool(work)
+    standing = await run_in_threadpool(work)
     try:
         row = await database.run(search_store.record_flown, search_id, ctx["sortie_id"], flown, standing)
     except _MISSING as exc:
@@ -113,11 +113,11 @@ async def flown_as_planned(search_id: str, body: FlownAsPlanned, request: Reques
                            database: Database = Depends(get_database)):
     """Stores the plan's predicted flown looks (409 until the sortie's plan has succeeded)."""
 
-    def make(ctx):
+    async def make(ctx):
         if ctx["plan_status"] != "succeeded" or ctx["plan_geojson"] is None:
             raise HTTPException(409, f"sortie {number}'s plan is {ctx['plan_status']}: it has no predicted flight to "
                                      "record yet (upload the flight log instead, or wait for the plan)")
-        return search_planning.flown_as_planned(ctx["plan_geojson"])
+        return await run_in_threadpool(search_planning.flown_as_planned, ctx["plan_geojson"])
 
     view, report = await _record(database, search_id, number, make, _root(request))
     return {"flown": view, "report": report}
@@ -132,17 +132,19 @@ async def flown_as_planned(search_id: str, body: FlownAsPlanned, request: Reques
 async def upload_log(search_id: str, request: Request, number: int = Number,
                      filename: str | None = Query(None, max_length=255, description="the file's name (its extension "
                                                   "names the expected format in errors)"),
-                     database: Database = Depends(get_database)):
+                     database: Database = Depends(get_database), settings: Settings = Depends(get_settings)):
     """The body is the log file itself. Looks come from its camera events, else from the track at the
-    sortie's planned look times; the response reports samples, looks, gaps and the log's time span."""
+    sortie's planned look times; the response reports samples, looks, gaps and the log's time span. The log
+    is parsed in a child process killed after ``PDE_LOG_PARSE_TIMEOUT_S`` (:mod:`app.log_ingest`)."""
     data = await request.body()
     if not data:
         raise RequestInvalid([error(("body", "log"), "is empty (0 bytes): send the flight log file as the body",
                                     "invalid_log")])
 
-    def make(ctx):
-        return search_planning.flown_from_log(data, filename, Problem.from_dict(ctx["problem"]),
-                                              LocalFrame.from_dict(ctx["frame"]), ctx["last_seen_utc"])
+    async def make(ctx):
+        return await log_ingest.parse_log(data, filename, problem=ctx["problem"], frame=ctx["frame"],
+                                          last_seen_utc=ctx["last_seen_utc"], timeout_s=settings.log_parse_timeout_s,
+                                          workers=settings.log_parse_workers)
 
     view, report = await _record(database, search_id, number, make, _root(request))
     return {"flown": view, "report": report}

@@ -18,9 +18,39 @@ from ...errors import InvalidParameter
 from .track import Track
 
 
+#: the most ``xmlns`` a GPX file may contain (real ones declare a handful of extension namespaces)
+MAX_XMLNS = 64
+
+
 def looks_like_gpx(data: bytes) -> bool:
     head = data[:512].lstrip(b"\xef\xbb\xbf \t\r\n").lower()
     return head.startswith(b"<?xml") and b"<gpx" in data[:4096].lower() or head.startswith(b"<gpx")
+
+
+def check_xml(data: bytes) -> None:
+    """Refuse, in linear time and before any regex sees the text, a GPX file that is not well-formed XML
+    (expat, C), declares a DTD (no GPX needs one: entities are how XXE and billion-laughs files work), or
+    names more than :data:`MAX_XMLNS` namespaces (gpxpy's namespace regex runs once per ``xmlns``, over the
+    rest of the file)."""
+    from xml.parsers import expat
+
+    def no_dtd(*_args):
+        raise InvalidParameter("log", "GPX corrupt: it declares a DTD (<!DOCTYPE ...>), which no GPX file needs; "
+                                      "refused")
+
+    parser = expat.ParserCreate()
+    parser.StartDoctypeDeclHandler = no_dtd
+    parser.EntityDeclHandler = no_dtd
+    try:
+        parser.Parse(data, True)
+    except expat.ExpatError as exc:
+        raise InvalidParameter("log", f"GPX corrupt or truncated: not well-formed XML "
+                                      f"({expat.errors.messages[exc.code]}, line {exc.lineno}, column "
+                                      f"{exc.offset})") from None
+    n = data.count(b"xmlns")
+    if n > MAX_XMLNS:
+        raise InvalidParameter("log", f"GPX has 'xmlns' {n} times, more than the {MAX_XMLNS} namespaces any GPX "
+                                      "file declares; refused")
 
 
 def read_gpx(data: bytes, sha256: str) -> Track:
@@ -30,6 +60,7 @@ def read_gpx(data: bytes, sha256: str) -> Track:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise InvalidParameter("log", "GPX corrupt: the file is not UTF-8 text") from None
+    check_xml(data)
     try:
         doc = gpxpy.parse(text)
     except Exception as exc:  # gpxpy raises GPXXMLSyntaxException, GPXException, ...
