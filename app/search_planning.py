@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pde_search.errors import InvalidParameter
+from pde_search.flight.logs.clock import MAX_UTC_S, MIN_UTC_S, iso_utc
 from pde_search.geo import LocalFrame
 from pde_search.model.looks import Looks
 from pde_search.model.posterior import sortie_outlook
@@ -35,6 +36,12 @@ from .settings import Settings
 
 #: vertices kept of a flown track (for display: the looks carry the full detail)
 MAX_TRACK_VERTICES = 2000
+#: a flight log none of whose positions comes this close (m) to the search area is from somewhere else: 422
+REACH_M = 1000.0
+#: the longest sortie a log may hold photos of (s): no battery of a SAR multirotor lasts an hour
+MAX_SORTIE_S = 3600.0
+#: photos allowed per planned camera interval of MAX_SORTIE_S (a camera may shoot faster than planned)
+PHOTO_MARGIN = 2.0
 #: incident fields a sortie's plan request takes from the search (custom / preset)
 CUSTOM_INCIDENT = ("last_known", "search_area", "target", "camera", "grid")
 PRESET_INCIDENT = ("scenario", "sigma_fraction", "grid")
@@ -62,7 +69,15 @@ class SortieJobSpec(JobSpec):
 
 
 def _utc(value: str, field_: str) -> float:
-    return planning._parse_time(value, field_).timestamp()
+    """An ISO 8601 time with a zone -> Unix seconds; 422 naming ``field_`` outside 2000..2100, the range flight
+    logs' clocks are read in (:data:`pde_search.flight.logs.clock.MIN_UTC_S`), so that a search whose logs could
+    never be placed in time is refused when it is created, not at its first log upload."""
+    t = planning._parse_time(value, field_).timestamp()
+    if not MIN_UTC_S <= t <= MAX_UTC_S:
+        raise RequestInvalid([error(("body", field_), f"{value} is not a plausible time of a search: it must lie "
+                                    f"between {iso_utc(MIN_UTC_S)} and {iso_utc(MAX_UTC_S)} (the range a flight "
+                                    "log's clock is read in)", "out_of_range", value)])
+    return t
 
 
 def build_search(req: CustomSearchRequest | PresetSearchRequest, settings: Settings) -> SearchSpec:
@@ -82,11 +97,19 @@ def build_search(req: CustomSearchRequest | PresetSearchRequest, settings: Setti
     return SearchSpec(req.name, body, spec.problem, spec.frame, last_seen)
 
 
-def _sortie_error(exc: RequestInvalid) -> RequestInvalid:
-    """The plan checks' errors in the sortie's terms: a take-off before last seen is the take-off's fault."""
+def _sortie_error(exc: RequestInvalid, takeoff: str, last_seen: str) -> RequestInvalid:
+    """The plan checks' errors in the sortie's terms: a take-off before last seen (or a week after it) is the
+    take-off's fault, said of the take-off, with the take-off as its input."""
     for e in exc.errors:
         if e["loc"] == ["body", "last_seen"]:
-            e["loc"] = ["body", "takeoff"]
+            e["loc"], e["input"] = ["body", "takeoff"], takeoff
+            dt = (planning._parse_time(takeoff, "takeoff") - planning._parse_time(last_seen, "last_seen"))
+            if e.get("type") == "after_takeoff":
+                e["msg"] = (f"{takeoff} is {-dt.total_seconds():.0f} s before the person was last seen "
+                            f"({last_seen}, the search's last_seen): the take-off cannot come first")
+            elif e.get("type") == "out_of_range":
+                e["msg"] = (f"{takeoff} is {dt.total_seconds() / 86400:.1f} days after the person was last seen "
+                            f"({last_seen}, the search's last_seen); at most 7 days")
     return exc
 
 
@@ -111,7 +134,7 @@ def build_sortie(search: dict, req: SortieRequest, *, number: int, fixed: Looks,
                         dt_s=req.dt_s if req.dt_s is not None else 1.0)
             spec = planning.build_custom(CustomPlanRequest.model_validate(body), settings)
     except RequestInvalid as exc:
-        raise _sortie_error(exc) from None
+        raise _sortie_error(exc, req.takeoff, incident["last_seen"]) from None
     context = {"search_id": search["id"], "sortie": number, "earlier": earlier}
     return SortieJobSpec(spec.name, spec.request, spec.problem, spec.frame, spec.algorithm, spec.population,
                          spec.iterations, spec.seed, spec.vehicle, options=spec.options, fixed=fixed, search=context)
@@ -184,13 +207,49 @@ def planned_look_times_utc(problem: Problem, last_seen_utc: float) -> np.ndarray
     return last_seen_utc + problem.t_start_s + problem.dt_s * np.arange(1, problem.looks + 1)
 
 
+def max_photos(problem: Problem) -> int:
+    """The most photos a sortie of ``problem`` could have taken: :data:`MAX_SORTIE_S` of flight at the planned
+    camera interval, twice over (a camera may shoot faster than planned), and never fewer than twice its looks."""
+    return max(2 * problem.looks, math.ceil(PHOTO_MARGIN * MAX_SORTIE_S / problem.dt_s))
+
+
+def _reach_error(track, problem: Problem, frame: LocalFrame) -> str | None:
+    """Why ``track`` cannot be this sortie's flight: none of its positions within :data:`REACH_M` of the area."""
+    from pde_search.model.problem import outside_by
+
+    x, y = (np.asarray(v, float) for v in frame.to_xy(track.lon_deg, track.lat_deg))
+    w, h = problem.width_m, problem.height_m
+    dx = np.maximum(np.maximum(-x, x - w), 0.0)
+    dy = np.maximum(np.maximum(-y, y - h), 0.0)
+    d = np.hypot(dx, dy)
+    d = np.where(np.isfinite(d), d, np.inf)
+    i = int(np.argmin(d))
+    if d[i] <= REACH_M:
+        return None
+    where = outside_by(float(x[i]), float(y[i]), w, h) if np.isfinite(d[i]) else "far"
+    return (f"is not a flight of this search: none of its {len(track)} positions lies within {REACH_M:g} m of the "
+            f"search area (the nearest, ({track.lat_deg[i]:.6f}, {track.lon_deg[i]:.6f}), lies {where} of it); "
+            "nothing was stored")
+
+
 def flown_from_log(data: bytes, filename: str | None, problem: Problem, frame: LocalFrame,
                    last_seen_utc: float) -> Flown:
-    """The looks of a flight log against the sortie's plan (422 naming ``log`` when it gives none)."""
+    """The looks of a flight log against the sortie's plan (422 naming ``log`` when it gives none, when none of
+    its positions comes within :data:`REACH_M` of the search area, or when it has more photos than the sortie
+    could have taken, :func:`max_photos`)."""
     from pde_search.flight.logs import flown_looks, read_log
 
     try:
         track = read_log(data, filename)
+        far = _reach_error(track, problem, frame)
+        if far:
+            raise InvalidParameter("log", far)
+        cap = max_photos(problem)
+        if len(track.camera) > cap:
+            raise InvalidParameter("log", f"has {len(track.camera)} camera events ({track.camera.source}): more than "
+                                          f"the {cap} photos a sortie could take ({MAX_SORTIE_S / 3600:g} h of flight "
+                                          f"at its {problem.dt_s:g} s camera interval, x{PHOTO_MARGIN:g}); nothing "
+                                          "was stored")
         looks, report = flown_looks(track, frame=frame, camera=problem.camera, last_seen_utc=last_seen_utc,
                                     planned_look_times_utc=planned_look_times_utc(problem, last_seen_utc),
                                     altitude_m=problem.altitude_m)

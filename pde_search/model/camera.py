@@ -103,7 +103,10 @@ def footprint_shape(camera: Camera, altitude_m: float) -> FootprintShape:
     delta2 = math.atan2(w2, 2 * d2)
     area = (w1 + w2) * (d2 - d1) / 2
     sines = (math.sin(delta1), math.sin(delta2))
-    if not (w1 > 0 and d2 > d1 and area > 0 and min(sines) > 0 and math.isfinite(area) and math.isfinite(w2)):
+    if not (math.isfinite(area) and math.isfinite(w2) and math.isfinite(d2)):
+        raise InvalidParameter("altitude_m", f"{altitude_m:g} m is too high for this camera: the footprint "
+                                             "overflows floating point")
+    if not (w1 > 0 and d2 > d1 and area > 0 and min(sines) > 0):
         raise InvalidParameter("altitude_m", f"{altitude_m} m is too low for this camera: the footprint "
                                              f"({w1:.3g} m near edge, {d2 - d1:.3g} m deep, {area:.3g} m^2) has no "
                                              "extent in floating point")

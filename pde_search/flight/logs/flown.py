@@ -33,6 +33,9 @@ from .track import Track
 MAX_GAP_S = 5.0
 #: looks below this altitude above launch (m) are photos on the ground: dropped
 MIN_ALTITUDE_M = 1.0
+#: an altitude above (or below) launch beyond this (m) is not a flight's: the log is refused (the plan
+#: request's own altitude limit)
+MAX_ALTITUDE_M = 10_000.0
 
 
 @dataclass(frozen=True)
@@ -158,6 +161,13 @@ def flown_looks(track: Track, *, frame: LocalFrame, camera: Camera, last_seen_ut
     if np.any(ok & ~np.isfinite(yaw)):
         raise InvalidParameter("log", "has no heading: no attitude and the track never moves")
 
+    high = ok & np.isfinite(alt) & (np.abs(alt) > MAX_ALTITUDE_M)
+    if np.any(high):
+        i = int(np.flatnonzero(high)[0])
+        raise InvalidParameter("log", f"has an altitude of {alt[i]:g} m above launch at {iso_utc(float(t[i]))} UTC "
+                                      f"({int(np.count_nonzero(high))} such looks): no flight is more than "
+                                      f"{MAX_ALTITUDE_M:g} m above or below its launch point; the log's altitudes "
+                                      "are damaged")
     ts = t - t_seen
     before = ok & (ts < 0)
     drop(before, "before the person was last seen")
