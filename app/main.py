@@ -19,9 +19,11 @@ from . import errors
 from .bodycheck import JsonBodyCheck
 from .db import Database, DatabaseBusy, make_engine, migrate, sqlite_path
 from .dbguard import DatabaseFault, SqliteFileGuard
+from .early_auth import TokenBeforeBody
 from .health import PROBE_BUSY_TIMEOUT_S, HealthMonitor
 from .openapi import advertise_security
 from .options import AllowedMethods
+from .querycheck import QueryStringCheck
 from .routes import plans, searches, system, ui
 from .settings import ConfigurationError, Settings, get_settings
 
@@ -105,6 +107,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(JsonBodyCheck)
     app.add_middleware(errors.BodySizeLimit, max_bytes=settings.max_body_bytes,
                        larger={errors.LOG_UPLOAD_PATH: settings.max_log_bytes})
+    app.add_middleware(TokenBeforeBody, token=settings.token, router_app=app)  # outside the body's buffering
+    app.add_middleware(QueryStringCheck)
     app.add_middleware(ui.ContentSecurityPolicy, policy=ui.content_security_policy(settings.tile_url))
     app.add_middleware(AllowedMethods, router_app=app)
     advertise_security(app, settings)
