@@ -167,6 +167,7 @@ class Database:
     def _limiters(self) -> tuple[anyio.CapacityLimiter, anyio.CapacityLimiter]:
         if self._gate is None:  # anyio limiters belong to the running event loop: made on first use
             self._gate, self._threads = anyio.CapacityLimiter(self.slots), anyio.CapacityLimiter(self.slots)
+        assert self._threads is not None
         return self._gate, self._threads
 
     def call(self, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
@@ -250,7 +251,9 @@ def head_revision() -> str:
     """The newest migration's revision id (what ``alembic_version`` holds once migrated)."""
     from alembic.script import ScriptDirectory
 
-    return ScriptDirectory.from_config(_alembic_config(None)).get_current_head()
+    head = ScriptDirectory.from_config(_alembic_config(None)).get_current_head()
+    assert head is not None, "app/migrations has no migration"
+    return head
 
 
 def check_database(engine: Engine) -> None:

@@ -94,14 +94,16 @@ class SqliteFileGuard:
 
     def _resolve(self) -> None:
         now = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        anchor = self._anchor
+        assert anchor is not None  # _resolve runs only while the guard holds its copy open
         try:
-            old_tables, old_plans = _contents(self._anchor)
+            old_tables, old_plans = _contents(anchor)
         except sqlite3.Error as exc:  # pragma: no cover - the open file itself failed
             self.fault = DatabaseFault("replaced", f"database file {self.path} was deleted or replaced, and the "
                                                    f"copy this server had open cannot be read ({exc})")
             return
         if not os.path.exists(self.path):
-            what, tables, plans = "deleted", set(), None
+            what, tables, plans = "deleted", set[str](), None
         else:
             try:
                 probe = sqlite_connect(self.path, self.busy_timeout_s)
@@ -136,7 +138,7 @@ class SqliteFileGuard:
         dest = sqlite3.connect("file:" + urllib.parse.quote(self.path) + "?mode=rwc", uri=True,
                                timeout=self.busy_timeout_s)
         try:
-            self._anchor.backup(dest)
+            anchor.backup(dest)
         finally:
             dest.close()
         log.warning("database file %s was %s; restored %s plan(s) from the file this server had open",

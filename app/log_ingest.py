@@ -18,6 +18,7 @@ from __future__ import annotations
 import asyncio
 import multiprocessing as mp
 import time
+from typing import Any
 
 from starlette.concurrency import run_in_threadpool
 
@@ -58,7 +59,7 @@ def _child(conn, data: bytes, filename: str | None, problem: dict, frame: dict, 
 
 
 def _run(data: bytes, filename: str | None, problem: dict, frame: dict, last_seen_utc: float,
-         timeout_s: float) -> tuple[str, object]:
+         timeout_s: float) -> tuple[str, Any]:
     """Blocking: start the child, wait for its answer at most ``timeout_s``, kill it if it has none."""
     ctx = _ctx()
     parent, child = ctx.Pipe(duplex=False)

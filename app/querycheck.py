@@ -19,19 +19,17 @@ def problem(query_string: bytes) -> dict | None:
         if not pair:
             continue
         raw_name, _, raw_value = pair.partition(b"=")
-        parts = []
+        reason: str | None = None
+        texts: list[str] = []
         for raw in (raw_name, raw_value):
             try:
-                parts.append(unquote_to_bytes(raw.replace(b"+", b" ")).decode("utf-8"))
+                texts.append(unquote_to_bytes(raw.replace(b"+", b" ")).decode("utf-8"))
             except UnicodeDecodeError as exc:
-                parts.append(None)
                 reason = f"is not valid UTF-8 after percent-decoding (byte at offset {exc.start})"
                 break
-        else:
-            reason = None
-        name = parts[0] if parts and parts[0] is not None else raw_name.decode("latin-1")
+        name = texts[0] if texts else raw_name.decode("latin-1")
         if reason is None:
-            for what, s in (("name", parts[0]), ("value", parts[1])):
+            for what, s in zip(("name", "value"), texts):
                 bad = _bad_string(s)
                 if bad:
                     reason = f"{what} {bad}"

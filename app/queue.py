@@ -19,18 +19,19 @@ import os
 import socket
 import uuid
 from dataclasses import dataclass
+from typing import cast
 from datetime import datetime, timedelta
 
-from sqlalchemy import delete, insert, select, update
+from sqlalchemy import Table, delete, insert, select, update
 from sqlalchemy.orm import Session, aliased, sessionmaker
 
 from .models import (CANCELLED, FAILED, QUEUED, RUNNING, SUCCEEDED, AttemptRow, PlanRow, WorkerRow, utcnow)
 
 log = logging.getLogger(__name__)
 
-plans = PlanRow.__table__
-attempts_t = AttemptRow.__table__
-workers_t = WorkerRow.__table__
+plans = cast(Table, PlanRow.__table__)
+attempts_t = cast(Table, AttemptRow.__table__)
+workers_t = cast(Table, WorkerRow.__table__)
 
 
 def new_worker_id() -> str:
@@ -176,7 +177,7 @@ def fail(Session, job: ClaimedJob, worker_id: str, reason: str, *, retry: bool) 
         if n:
             _end_attempt(db, job, FAILED, now, reason)
         db.commit()
-    return values["status"] if n else None
+    return str(values["status"]) if n else None
 
 
 def hand_back(Session, job: ClaimedJob, worker_id: str) -> str | None:
@@ -227,7 +228,7 @@ def reap_expired(Session) -> list[tuple[str, str]]:
                 db.execute(update(attempts_t).where(attempts_t.c.plan_id == r.id, attempts_t.c.attempt == r.attempts,
                                                     attempts_t.c.outcome == "running")
                            .values(outcome="lost", ended_at=now, error=reason))
-                out.append((r.id, values["status"]))
+                out.append((r.id, str(values["status"])))
             db.commit()
     for plan_id, status in out:
         log.warning("plan %s: lease expired -> %s", plan_id, status)

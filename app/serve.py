@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import threading
+from typing import Any
 
 from pydantic import ValidationError
 from sqlalchemy.engine import make_url
@@ -35,7 +36,7 @@ def serve(host: str | None = None, port: int | None = None, workers: int | None 
 
     from .main import create_app
 
-    overrides = {k: v for k, v in (("host", host), ("port", port), ("worker_processes", workers)) if v is not None}
+    overrides: dict[str, Any] = {k: v for k, v in (("host", host), ("port", port), ("worker_processes", workers)) if v is not None}
     try:
         settings = Settings(**overrides)
     except ValidationError as exc:
