@@ -16,7 +16,8 @@ from __future__ import annotations
 
 from sqlalchemy import event
 from sqlalchemy.engine import Engine
-from sqlalchemy.exc import DBAPIError, DisconnectionError, TimeoutError as PoolTimeout
+from sqlalchemy.exc import DBAPIError, DisconnectionError
+from sqlalchemy.exc import TimeoutError as PoolTimeout
 
 _SQLITE = {8: "read_only", 13: "disk_full", 5: "busy", 6: "busy", 10: "io_error", 14: "cannot_open", 11: "corrupt",
            26: "corrupt"}

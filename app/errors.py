@@ -16,7 +16,6 @@ from typing import Any
 from fastapi import Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-
 from sqlalchemy.exc import SQLAlchemyError
 
 from . import dbfaults

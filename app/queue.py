@@ -19,13 +19,13 @@ import os
 import socket
 import uuid
 from dataclasses import dataclass
-from typing import cast
 from datetime import datetime, timedelta
+from typing import cast
 
 from sqlalchemy import Table, delete, insert, select, update
 from sqlalchemy.orm import Session, aliased, sessionmaker
 
-from .models import (CANCELLED, FAILED, QUEUED, RUNNING, SUCCEEDED, AttemptRow, PlanRow, WorkerRow, utcnow)
+from .models import CANCELLED, FAILED, QUEUED, RUNNING, SUCCEEDED, AttemptRow, PlanRow, WorkerRow, utcnow
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +68,8 @@ def claim(Session: sessionmaker[Session], worker_id: str, lease_s: float) -> Cla
                     lease_expires_at=_lease(now, lease_s), started_at=now, updated_at=now, finished_at=None,
                     progress_iteration=None, progress_best=None, progress_at=None)
             .returning(plans.c.id, plans.c.attempts, plans.c.failures, plans.c.max_attempts, plans.c.problem,
-                       plans.c.frame, plans.c.spec, plans.c.algorithm, plans.c.population, plans.c.iterations, plans.c.seed))
+                       plans.c.frame, plans.c.spec, plans.c.algorithm, plans.c.population, plans.c.iterations,
+                       plans.c.seed))
     with Session() as db:
         row = db.execute(stmt).first()
         if row is None:
@@ -82,8 +83,8 @@ def claim(Session: sessionmaker[Session], worker_id: str, lease_s: float) -> Cla
         db.execute(insert(attempts_t).values(plan_id=row.id, attempt=row.attempts, worker=worker_id, started_at=now,
                                              outcome="running"))
         db.commit()
-    return ClaimedJob(row.id, row.attempts, row.failures, row.max_attempts, row.problem, row.frame, row.spec, row.algorithm,
-                      row.population, row.iterations, row.seed)
+    return ClaimedJob(row.id, row.attempts, row.failures, row.max_attempts, row.problem, row.frame, row.spec,
+                      row.algorithm, row.population, row.iterations, row.seed)
 
 
 def _owned(plan_id: str, worker_id: str):

@@ -36,7 +36,8 @@ def serve(host: str | None = None, port: int | None = None, workers: int | None 
 
     from .main import create_app
 
-    overrides: dict[str, Any] = {k: v for k, v in (("host", host), ("port", port), ("worker_processes", workers)) if v is not None}
+    given = (("host", host), ("port", port), ("worker_processes", workers))
+    overrides: dict[str, Any] = {k: v for k, v in given if v is not None}
     try:
         settings = Settings(**overrides)
     except ValidationError as exc:

@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import csv
 import datetime as dt
-import math
 import os
 import sys
 import tempfile
@@ -230,7 +229,7 @@ def write_report(rows: list[dict], out: Path, suffix: str, seeds_planned: int, b
     add("")
 
     # Table 3: J
-    add(f"## Table 3 shape: fitness J (mean ± std over seeds, sigma0 = 50 % of the map side; best mean in bold)")
+    add("## Table 3 shape: fitness J (mean ± std over seeds, sigma0 = 50 % of the map side; best mean in bold)")
     add("")
     add("| Scen. | " + " | ".join(LABEL[m] for m in methods) + " |")
     add("|---|" + "---|" * len(methods))
@@ -324,7 +323,7 @@ def write_report(rows: list[dict], out: Path, suffix: str, seeds_planned: int, b
             for s in seeded:
                 best_pattern = max(means[s].get(m, 0.0) for m in PATTERNS)
                 rel.append((s, (means[s]["pde_seeded"] / best_pattern - 1) * 100))
-            add(f"- PDE seeded (`pde_seeded`, PDE whose initial population holds the best pattern paths) vs the "
+            add("- PDE seeded (`pde_seeded`, PDE whose initial population holds the best pattern paths) vs the "
                 "better pattern of each scenario: " + ", ".join(f"s{s} {r:+.1f} %" for s, r in rel)
                 + "; it is never below the patterns, by construction (greedy selection keeps the seeded best).")
         # sigma levels vs patterns

@@ -33,8 +33,9 @@ from numba import njit
 
 from pde_search.flight import arducopter
 from pde_search.flight.flightlog import load_log, log_names
-from pde_search.flight.trajectory import FlightPlan, Leg, core_inputs, predict
+from pde_search.flight.trajectory import FlightPlan, core_inputs, predict
 from pde_search.flight.vehicle import ArduCopter
+
 from machine import cpu_model  # noqa: E402  (bench/machine.py, beside this script)
 
 ROOT = Path(__file__).resolve().parent.parent

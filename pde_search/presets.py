@@ -10,8 +10,8 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from .model.camera import Camera
 from .errors import InvalidParameter
+from .model.camera import Camera
 from .model.problem import Problem
 
 if TYPE_CHECKING:  # pyproj is imported only when a frame is needed (not by `pde-search scenarios`)

@@ -2,8 +2,8 @@ import math
 
 import pytest
 
-from pde_search.model.camera import Camera, detection_probability, footprint_polygon, footprint_shape
 from pde_search.errors import InvalidParameter
+from pde_search.model.camera import Camera, detection_probability, footprint_polygon, footprint_shape
 
 # SPEC section 2 table (alpha=80, beta=60, phi=30; TTP 47.327, V50 2.7, S_t 0.25)
 SPEC_TABLE = [

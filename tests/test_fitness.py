@@ -1,6 +1,5 @@
 """Fast evaluator vs the reference oracle on the paper's paths, and analytic checks of the fitness
 (SPEC section 4). General looks (several sensors, a fixed set, injected bugs): tests/test_sweep.py."""
-import math
 import subprocess
 import sys
 
@@ -16,7 +15,6 @@ from pde_search.model.path import Path
 from pde_search.model.path import uniform_genes as random_genes
 from pde_search.model.problem import Problem
 from pde_search.model.reference import covered_mask, reference_curve, reference_first_detection
-
 
 
 @st.composite

@@ -12,14 +12,28 @@ import time
 import numpy as np
 import pytest
 
-from log_writers import (CAMERA_YAW_OFFSET_DEG, FRAME, T0, Flight, alt_m, latlon, write_dataflash, write_gpx,
-                         write_tlog, write_ulog, x_m, y_m, yaw_deg)
 from pde_search.errors import InvalidParameter
 from pde_search.flight.logs import flown_looks, read_log
 from pde_search.flight.logs.clock import gps_to_utc, utc_seconds
 from pde_search.model.camera import Camera, detection_probability
 from pde_search.model.looks import Looks
 from pde_search.model.problem import Problem
+
+from log_writers import (
+    CAMERA_YAW_OFFSET_DEG,
+    FRAME,
+    T0,
+    Flight,
+    alt_m,
+    latlon,
+    write_dataflash,
+    write_gpx,
+    write_tlog,
+    write_ulog,
+    x_m,
+    y_m,
+    yaw_deg,
+)
 
 LAST_SEEN = T0 - 600.0
 CAMERA = Camera()

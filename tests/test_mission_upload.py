@@ -7,12 +7,13 @@ import pytest
 from mavsdk.plugins.mission_raw_server import MissionRawServerResult
 from pymavlink.dialects.v20 import common as mav
 
-from mavsdk_peer import LossyRelay, MavsdkAutopilot, ScriptedVehicle, assert_same_items, free_udp_port
-from pde_search.geojson import plan_geojson
 from pde_search.flight.mavlink_upload import MissionRejected, VehicleNotResponding, upload_mission
 from pde_search.flight.mission import build_fence, build_mission, mission_spec
+from pde_search.geojson import plan_geojson
 from pde_search.planner import make_plan
 from pde_search.presets import get_preset
+
+from mavsdk_peer import LossyRelay, MavsdkAutopilot, ScriptedVehicle, assert_same_items, free_udp_port
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +51,8 @@ def test_mavsdk_vehicle_receives_exactly_the_plan(doc, vehicle, autopilot):
     cmds = [g.command for g in got]
     if autopilot == "ardupilot":
         start = got[cmds.index(mav.MAV_CMD_IMAGE_START_CAPTURE)]
-        assert start.param2 == dt and cmds.index(mav.MAV_CMD_IMAGE_START_CAPTURE) < cmds.index(mav.MAV_CMD_NAV_WAYPOINT, 1)
+        assert start.param2 == dt
+        assert cmds.index(mav.MAV_CMD_IMAGE_START_CAPTURE) < cmds.index(mav.MAV_CMD_NAV_WAYPOINT, 1)
         assert mav.MAV_CMD_IMAGE_STOP_CAPTURE in cmds
     else:
         assert got[cmds.index(mav.MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL)].param1 == 1000 * dt

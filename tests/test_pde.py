@@ -3,9 +3,9 @@ import numba
 import numpy as np
 import pytest
 
+from pde_search.model.path import uniform_genes
 from pde_search.optimizers import ALGORITHMS, Cancelled, PolarDE, get_optimizer
 from pde_search.optimizers.pde import distinct_partners
-from pde_search.model.path import uniform_genes
 from pde_search.presets import get_preset
 
 

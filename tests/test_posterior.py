@@ -9,8 +9,13 @@ from pde_search.model.belief import Belief
 from pde_search.model.camera import Camera
 from pde_search.model.fitness import FastEvaluator
 from pde_search.model.looks import Looks
-from pde_search.model.posterior import (conditional_detection, posterior_heat_map, sortie_outlook, survival_grid,
-                                        undetected_in_area)
+from pde_search.model.posterior import (
+    conditional_detection,
+    posterior_heat_map,
+    sortie_outlook,
+    survival_grid,
+    undetected_in_area,
+)
 from pde_search.model.problem import Problem
 from pde_search.model.reference import looks_curve, looks_survival
 
@@ -54,7 +59,8 @@ def test_conditional_j_is_the_renormalised_posterior(seed):
     rng = np.random.default_rng(seed)
     problem = random_problem(rng)
     flown = random_looks(problem, rng, int(rng.integers(3, 25)), problem.t_start_s)
-    sortie = random_looks(problem, rng, int(rng.integers(3, 25)), float(np.max(flown.t_s)) + rng.uniform(0, 20), vehicle=1)
+    after = float(np.max(flown.t_s)) + rng.uniform(0, 20)
+    sortie = random_looks(problem, rng, int(rng.integers(3, 25)), after, vehicle=1)
     belief = Belief(problem)
     assert len(np.unique(np.concatenate([flown.p_d, sortie.p_d]))) > 1  # mixed P_D
     assert FastEvaluator(problem).looks_fitness(flown) > 1e-3  # the earlier looks saw something

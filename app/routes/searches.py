@@ -20,8 +20,15 @@ from .. import log_ingest, search_planning, search_store
 from ..db import Database
 from ..deps import get_database, require_read_token, require_token
 from ..errors import RequestInvalid, error
-from ..search_schemas import (FlownAsPlanned, LogIngested, SearchCreated, SearchRequest, SearchView, SortieRequest,
-                              SortieView)
+from ..search_schemas import (
+    FlownAsPlanned,
+    LogIngested,
+    SearchCreated,
+    SearchRequest,
+    SearchView,
+    SortieRequest,
+    SortieView,
+)
 from ..settings import Settings, get_settings
 
 router = APIRouter(tags=["searches"])

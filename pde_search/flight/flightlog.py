@@ -11,9 +11,10 @@
   position from ``waypoints_xy_m`` (the k-th of those waypoints is ``waypoints_xy_m[k]``,
   index 0 being home, where the vehicle hovers at t0), its hold from param1 (whole seconds,
   as ArduPilot stores it);
-- DO_CHANGE_SPEED (178, param2 m/s; param1 2/3, climb/descent speeds, are skipped) and CONDITION_YAW (115: param1 angle, param2 rate,
-  param3 direction, param4 relative) apply to the next waypoint's leg (ArduPilot runs the
-  commands between two waypoints when the first of them completes);
+- DO_CHANGE_SPEED (178, param2 m/s; param1 2/3, climb/descent speeds, are skipped) and
+  CONDITION_YAW (115: param1 angle, param2 rate, param3 direction, param4 relative) apply to
+  the next waypoint's leg (ArduPilot runs the commands between two waypoints when the first
+  of them completes);
 - NAV_TAKEOFF (22) param4 is the heading at t0 (else the first leg's direction);
 - other commands (home, gimbal, camera) do not move the vehicle and are skipped.
 
@@ -119,7 +120,7 @@ def plan_from_mission(doc: dict) -> tuple[FlightPlan, ArduCopter]:
             break
         if cmd == CMD_NAV_TAKEOFF and math.isfinite(p[3]):
             start_heading = p[3] % 360.0
-        elif cmd == CMD_DO_CHANGE_SPEED and not (p[0] in (2.0, 3.0)):   # 2/3: climb/descent
+        elif cmd == CMD_DO_CHANGE_SPEED and p[0] not in (2.0, 3.0):   # 2/3: climb/descent
             if not (math.isfinite(p[1]) and p[1] > 0):
                 raise InvalidParameter(f"items[{i}].params", f"DO_CHANGE_SPEED speed must be positive, got {p[1]}")
             pending_speed = p[1]

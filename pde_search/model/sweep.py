@@ -252,7 +252,8 @@ def looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed,
 def looks_j_cs(x, y, psi, cos_psi, sin_psi, have_cs, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws):
     """:func:`looks_j` given cos psi and sin psi of every look when have_cs (a decoder computed
     them already: the same values, two trigonometric calls less per look)."""
-    F, J0, J1, order, active, bucket, dcount, dcert, dlog, bits, lq, isq, qpow, om, state, RL, RH, RB, act_o, act_j1 = ws
+    (F, J0, J1, order, active, bucket, dcount, dcert, dlog, bits, lq, isq, qpow, om, state, RL, RH, RB, act_o,
+     act_j1) = ws
     a_row0, a_nrows, a_start, a_col, a_w, a_s, j_fixed = fixed
     nx = mass_x.shape[0]
     ny = mass_y.shape[0]

@@ -14,10 +14,10 @@ from datetime import datetime, timedelta, timezone
 import httpx
 import numpy as np
 import pytest
-from sqlalchemy import create_engine, func, select
+from sqlalchemy import create_engine, select
 
 from app.search_tables import SortieRow
-from tests.log_writers import FRAME, T0, Flight, write_gpx, write_tlog
+from tests.log_writers import FRAME, T0, Flight, write_tlog
 
 from .conftest import TestClient, create_app, settings_for
 from .test_searches import LAST_SEEN, SMALL, TAKEOFF, flown_rows, new_search, new_sortie, upload

@@ -10,10 +10,8 @@ import httpx
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the log writers
+from .test_page import TOKEN, browser, count, fill, painted_pixels, place_search, server, signed_in_page, vehicle  # noqa: E402,F401
 from log_writers import write_gpx  # noqa: E402
-
-from .test_page import (TOKEN, browser, count, fill, painted_pixels, place_search, server,  # noqa: E402,F401
-                        signed_in_page, vehicle)
 
 
 def test_a_search_of_two_sorties_in_a_real_browser(browser, server, tmp_path):  # noqa: F811

@@ -132,8 +132,8 @@ def _replay_as_the_worker_would(app, plan_id: str) -> None:
     json.dumps(plan_geojson(plan), allow_nan=False)
 
 
-@settings(max_examples=int(os.environ.get("PDE_PROPERTY_EXAMPLES", "300")), deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                  HealthCheck.function_scoped_fixture])
+@settings(max_examples=int(os.environ.get("PDE_PROPERTY_EXAMPLES", "300")), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(body=st.one_of(requests(), valid_but_extreme()))
 def test_no_500_and_nothing_accepted_that_the_worker_would_refuse(api, body):
     client, app = api

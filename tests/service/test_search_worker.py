@@ -50,14 +50,16 @@ def test_two_sorties_the_second_planned_against_the_first(sqlite_url, start_api,
     doc1 = c.get(f"/plans/{s1['plan_id']}.geojson").json()
     j1 = doc1["plan"]["detection_probability"]
     search1 = doc1["plan"]["search"]
-    assert search1["sortie"] == 1 and search1["detection_probability_before"] == 0 and search1["flown_looks_before"] == 0
+    assert search1["sortie"] == 1 and search1["detection_probability_before"] == 0
+    assert search1["flown_looks_before"] == 0
     assert search1["conditional_detection_probability"] == pytest.approx(j1, abs=1e-9)
     assert search1["cumulative_by_sortie"] == [pytest.approx(j1, abs=1e-9)]
     assert plan1["result"]["search"]["sortie"] == 1 and "posterior" not in plan1["result"]["search"]
 
     r = c.post(f"/searches/{sid}/sorties/1/flown", json={"as_planned": True})
     assert r.status_code == 201, r.text
-    assert r.json()["flown"]["source"] == "as_planned" and r.json()["flown"]["looks"] == doc1["plan"]["mission"]["looks"]
+    assert r.json()["flown"]["source"] == "as_planned"
+    assert r.json()["flown"]["looks"] == doc1["plan"]["mission"]["looks"]
     assert r.json()["flown"]["standing"]["cumulative_detection_probability"] == pytest.approx(j1, abs=1e-9)
 
     # sortie 2 scores its early iterations on 2 m cells (with sortie 1's looks fixed there too); what its

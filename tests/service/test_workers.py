@@ -8,19 +8,18 @@ from datetime import datetime
 
 import geojson
 import httpx
-import numpy as np
 import pytest
 from shapely.geometry import shape
 
 from app.main import create_app
 from pde_search.geo import math_rad
 from pde_search.geojson import plan_geojson
-from pde_search.planner import make_plan
-from pde_search.presets import EXPERIMENT_LKP, get_preset
-from pde_search.model.problem import Problem
 from pde_search.model.belief import Belief
 from pde_search.model.looks import Looks
+from pde_search.model.problem import Problem
 from pde_search.model.reference import looks_curve
+from pde_search.planner import make_plan
+from pde_search.presets import EXPERIMENT_LKP, get_preset
 
 from .conftest import EXPERIMENT_SMALL, TestClient, settings_for, wait_for
 

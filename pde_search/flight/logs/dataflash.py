@@ -28,8 +28,8 @@ from collections import Counter
 import numpy as np
 
 from ...errors import InvalidParameter
-from .errors import TruncatedLog
 from .clock import boot_offset, gps_to_utc
+from .errors import TruncatedLog
 from .track import CameraEvents, Track
 
 HEAD = b"\xa3\x95"

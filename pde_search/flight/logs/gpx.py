@@ -17,7 +17,6 @@ import numpy as np
 from ...errors import InvalidParameter
 from .track import Track
 
-
 #: the most ``xmlns`` a GPX file may contain (real ones declare a handful of extension namespaces)
 MAX_XMLNS = 64
 

@@ -32,8 +32,8 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ...errors import InvalidParameter
-from .errors import TruncatedLog
 from .clock import boot_offset, plausible_utc
+from .errors import TruncatedLog
 from .track import CameraEvents, Track, quaternion_yaw_deg
 
 _TS = struct.Struct(">Q")

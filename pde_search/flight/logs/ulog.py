@@ -28,8 +28,8 @@ import struct
 import numpy as np
 
 from ...errors import InvalidParameter
-from .errors import TruncatedLog
 from .clock import boot_offset
+from .errors import TruncatedLog
 from .track import CameraEvents, Track, quaternion_yaw_deg
 
 MAGIC = b"ULog\x01\x12\x35"
