@@ -8,19 +8,22 @@ from __future__ import annotations
 import asyncio
 import contextlib
 from contextlib import asynccontextmanager
+from functools import partial
 
+import anyio.to_thread
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
 from fastapi_offline import FastAPIOffline
 from sqlalchemy.exc import SQLAlchemyError
 from starlette.concurrency import run_in_threadpool
 
-from . import errors
+from . import errors, headers
 from .bodycheck import JsonBodyCheck
 from .db import Database, DatabaseBusy, make_engine, migrate, sqlite_path
 from .dbguard import DatabaseFault, SqliteFileGuard
 from .early_auth import TokenBeforeBody
 from .health import PROBE_BUSY_TIMEOUT_S, HealthMonitor
+from .loadgate import RequestGate
 from .openapi import advertise_security
 from .options import AllowedMethods
 from .querycheck import QueryStringCheck
@@ -65,6 +68,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        # the default thread pool (run_in_threadpool, sync routes and dependencies): at most api_threads at once
+        anyio.to_thread.current_default_thread_limiter().total_tokens = settings.api_threads
         await run_in_threadpool(migrate, engine)
         if guard:
             await run_in_threadpool(guard.start)
@@ -109,8 +114,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                        larger={errors.LOG_UPLOAD_PATH: settings.max_log_bytes})
     app.add_middleware(TokenBeforeBody, token=settings.token, router_app=app)  # outside the body's buffering
     app.add_middleware(QueryStringCheck)
-    app.add_middleware(ui.ContentSecurityPolicy, policy=ui.content_security_policy(settings.tile_url))
     app.add_middleware(AllowedMethods, router_app=app)
+    # outside the whole stack (Starlette's error middleware included): nosniff, no-store and the pages' CSPs on
+    # every response, 500s included; /healthz answered first; then at most api_concurrency requests at once
+    build_stack = app.build_middleware_stack
+
+    def build_middleware_stack():
+        return headers.SecurityHeaders(
+            system.HealthzFirst(RequestGate(build_stack(), settings.api_concurrency)),
+            policy=ui.content_security_policy(settings.tile_url),
+            docs_policy=partial(ui.docs_content_security_policy, tile_url=settings.tile_url),
+            docs_paths=("/docs", app.swagger_ui_oauth2_redirect_url, "/redoc"))
+
+    app.build_middleware_stack = build_middleware_stack
     advertise_security(app, settings)
 
     app.include_router(system.router)

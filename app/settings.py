@@ -50,6 +50,14 @@ class Settings(BaseSettings):
     protect_reads: Literal["auto", "on", "off"] = Field(
         "auto", description="reads (plans, GeoJSON, mission files, plan lists) need the token too: on, off, or "
         "auto = on whenever the server binds to anything but loopback (PDE_HOST); /healthz stays open")
+    api_concurrency: int = Field(16, ge=1, le=100_000, description="requests the API works on at once; more "
+                                 "wait for a slot before any of their work starts (answered in arrival order), so "
+                                 "that /healthz does not queue behind a whole burst's work (MAVLink uploads and "
+                                 "flight logs take no slot)")
+    api_threads: int = Field(4, ge=1, le=1000, description="threads of the API's request work besides the "
+                             "database's (checking and building a plan request, mission files); more such work "
+                             "waits without a thread, so that the event loop, /healthz's included, keeps its "
+                             "share of the interpreter under a burst")
     max_body_bytes: int = Field(64 * 1024, ge=1, description="largest accepted request body (bytes) -> 413")
     max_log_bytes: int = Field(64 * 1024 * 1024, ge=1, description="largest flight log accepted by POST "
                                "/searches/{id}/sorties/{n}/log (bytes) -> 413")

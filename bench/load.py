@@ -155,6 +155,127 @@ async def burst(base: str, n: int, plan_id: str) -> dict:
     }
 
 
+def _health_monitor(base: str, fresh: bool, ready, stop, out) -> None:
+    """/healthz every 0.1 s from a process of its own (the burst's client work is not counted): over one
+    kept-alive connection opened before the burst (fresh=False), or a new connection each time, as a load
+    balancer's probe (fresh=True); puts [(status or error, seconds)] on ``out``."""
+    probes = []
+    with httpx.Client(base_url=base, timeout=30) as h:
+        h.get("/healthz")
+        ready.set()
+        while not stop.is_set():
+            t = time.perf_counter()
+            try:
+                if fresh:
+                    status = httpx.get(base + "/healthz", timeout=30).status_code
+                else:
+                    status = h.get("/healthz").status_code
+            except httpx.HTTPError as exc:
+                status = type(exc).__name__
+            probes.append((status, time.perf_counter() - t))
+            stop.wait(0.1)
+    out.put(probes)
+
+
+async def _mixed_requests(base: str, gets: int, posts: int, plan_id: str) -> list[tuple]:
+    limits = httpx.Limits(max_connections=gets + posts, max_keepalive_connections=0)
+    reads = [f"/plans/{plan_id}", "/plans?limit=20", f"/plans/{plan_id}.geojson"]
+    jobs = [("POST", "/plans")] * posts + [("GET", reads[i % 3]) for i in range(gets)]
+    answers: list[tuple] = []
+    async with httpx.AsyncClient(base_url=base, timeout=60, limits=limits) as c:
+        async def one(method, path):
+            t = time.perf_counter()
+            try:
+                r = await c.request(method, path, json=TINY_PLAN if method == "POST" else None)
+                answers.append((method, r.status_code, time.perf_counter() - t))
+            except httpx.HTTPError as exc:
+                answers.append((method, type(exc).__name__, time.perf_counter() - t))
+
+        await asyncio.gather(*(one(m, p) for m, p in jobs))
+    return answers
+
+
+def mixed_burst(base: str, gets: int, posts: int, plan_id: str) -> dict:
+    """``gets`` GETs and ``posts`` POSTs at once (each its own connection) while two monitor processes ask
+    /healthz every 0.1 s, one on a kept-alive connection and one on a new connection per probe."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    stop, monitors = ctx.Event(), []
+    for fresh in (False, True):
+        ready, out = ctx.Event(), ctx.Queue()
+        proc = ctx.Process(target=_health_monitor, args=(base, fresh, ready, stop, out), daemon=True)
+        proc.start()
+        monitors.append((fresh, ready, out, proc))
+    try:
+        for _, ready, _, _ in monitors:
+            if not ready.wait(60):
+                raise RuntimeError("a /healthz monitor did not start")
+        time.sleep(0.3)
+        t0 = time.perf_counter()
+        answers = asyncio.run(_mixed_requests(base, gets, posts, plan_id))
+        wall = time.perf_counter() - t0
+        time.sleep(0.3)
+        stop.set()
+        health = {fresh: out.get(timeout=60) for fresh, _, out, _ in monitors}
+    finally:
+        stop.set()
+        for *_, proc in monitors:
+            proc.join(10)
+            if proc.is_alive():
+                proc.kill()
+    lat = sorted(a[2] for a in answers)
+    statuses: dict = {}
+    for a in answers:
+        statuses[a[1]] = statuses.get(a[1], 0) + 1
+
+    def pct(xs, q):
+        xs = sorted(xs)
+        return xs[min(len(xs) - 1, int(q * len(xs)))]
+
+    row = {"gets": gets, "posts": posts, "statuses": statuses, "p50": pct(lat, 0.5), "p99": pct(lat, 0.99),
+           "max": lat[-1], "wall": wall}
+    for fresh, probes in health.items():
+        times = [t for _, t in probes]
+        key = "fresh" if fresh else "kept"
+        row[key] = {"n": len(probes), "p50": pct(times, 0.5), "max": max(times),
+                    "statuses": sorted({str(s) for s, _ in probes})}
+    return row
+
+
+def run_mixed(gets: int, posts: int, rounds: int, extra_env: dict | None) -> list[dict]:
+    svc = Service(None, extra_env)
+    try:
+        pid = httpx.post(svc.base + "/plans", json=TINY_PLAN, timeout=30).json()["id"]
+        deadline = time.monotonic() + 600  # the worker may compile its kernels first
+        while httpx.get(f"{svc.base}/plans/{pid}", timeout=30).json()["status"] != "succeeded":
+            if time.monotonic() > deadline:
+                raise RuntimeError("the seed plan did not finish")
+            time.sleep(0.2)
+        rows = []
+        for i in range(rounds):
+            row = mixed_burst(svc.base, gets, posts, pid)
+            rows.append(row)
+            print(f"round {i + 1}: {row['statuses']} p50 {row['p50']:.2f}s p99 {row['p99']:.2f}s; /healthz max "
+                  f"{row['kept']['max']:.3f}s (kept-alive), {row['fresh']['max']:.3f}s (new connection)",
+                  file=sys.stderr)
+            time.sleep(2.0)
+        return rows
+    finally:
+        svc.stop()
+
+
+def mixed_table(rows: list[dict]) -> str:
+    out = ["| round | answers | p50 s | p99 s | max s | /healthz kept-alive p50 / max s (probes) | "
+           "/healthz new connection p50 / max s (probes) |", "|---|---|---|---|---|---|---|"]
+    for i, r in enumerate(rows, 1):
+        st = ", ".join(f"{k}: {v}" for k, v in sorted(r["statuses"].items(), key=str))
+        k, f = r["kept"], r["fresh"]
+        out.append(f"| {i} | {st} | {r['p50']:.2f} | {r['p99']:.2f} | {r['max']:.2f} | {k['p50']:.3f} / "
+                   f"{k['max']:.3f} ({k['n']}) | {f['p50']:.3f} / {f['max']:.3f} ({f['n']}) |")
+    return "\n".join(out)
+
+
 def run_backend(name: str, url: str | None, levels: list[int], extra_env: dict | None = None) -> list[dict]:
     svc = Service(url, extra_env)
     try:
@@ -242,8 +363,20 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "load.md"))
     ap.add_argument("--env", action="append", default=[], metavar="NAME=VALUE",
                     help="a setting for the server, e.g. --env PDE_DB_POOL_SIZE=4 (repeatable)")
+    ap.add_argument("--mixed", metavar="GETS,POSTS",
+                    help="instead: one server on SQLite, --rounds bursts of GETS GETs and POSTS POSTs at once, "
+                         "/healthz asked every 0.1 s by two monitor processes (a kept-alive connection, a new "
+                         "connection per probe); prints a markdown table (to --out only if given)")
+    ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args(argv)
     extra_env = dict(e.split("=", 1) for e in args.env)
+    if args.mixed:
+        gets, posts = (int(v) for v in args.mixed.split(","))
+        table_md = mixed_table(run_mixed(gets, posts, args.rounds, extra_env))
+        print(table_md)
+        if "--out" in (argv if argv is not None else sys.argv):
+            Path(args.out).write_text(table_md + "\n")
+        return 0
     levels = [int(v) for v in args.levels.split(",")]
     sections = []
     for backend in args.backends.split(","):

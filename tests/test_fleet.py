@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pde_search.errors import InvalidParameter
-from pde_search.fleet import Deconfliction, FleetSpec, FleetVehicle, plan_fleet, vehicle_problem
+from pde_search.fleet import Deconfliction, FleetSpec, FleetVehicle, check_fleet, plan_fleet, vehicle_problem
 from pde_search.fleet.encoding import Constraint, SeparatedLegEncoding
 from pde_search.fleet.sectors import sector_baseline
 from pde_search.fleet.timeline import Timeline, separation_report, time_grid, track_of
@@ -199,10 +199,85 @@ def test_same_start_same_time_is_refused():
 
 
 def test_unreachable_separation_is_refused():
-    """Vehicle 1 climbs while vehicle 0 flies, and no point of the area is 400 m from its start."""
+    """Vehicle 1 climbs while vehicle 0 flies (it cannot be down yet), and no point of the area is 400 m
+    from vehicle 1's start: refused before planning, naming the delay."""
     spec = FleetSpec((FleetVehicle((10, 10)), FleetVehicle((110, 90), takeoff_delay_s=10.0)),
                      Deconfliction(min_separation_m=400.0))
-    with pytest.raises(InvalidParameter, match=r"vehicles\[0\].*found no plan that keeps the deconfliction"):
+    with pytest.raises(InvalidParameter) as e:
+        check_fleet(area(), spec)
+    assert e.value.field == "fleet.vehicles[1].takeoff_delay_s"
+    assert "cannot be down before" in str(e.value) and "whatever the plan" in str(e.value)
+
+
+#: fleets whose conflict every plan has (pde_search.fleet.timeline.unavoidable_conflict): the field, words
+UNAVOIDABLE = [
+    # one launch point, the second take-off 6 s later: vehicle 0 has flown 0.8 s of its first leg
+    (FleetSpec((FleetVehicle((10, 10)), FleetVehicle((10, 10), takeoff_delay_s=6.0)), Deconfliction(min_separation_m=10.0)),
+     "fleet.vehicles[1].takeoff_delay_s", "can be at most"),
+    # one launch point at 60 m, 30 s apart: each descent takes 86 s, no order of landings fits
+    (FleetSpec((FleetVehicle((10, 10), altitude_m=60), FleetVehicle((12, 10), altitude_m=60, takeoff_delay_s=30.0)),
+               Deconfliction(min_separation_m=10.0)),
+     "fleet.vehicles[1].takeoff_delay_s", "no order of their landings fits"),
+    # altitude bands: vehicle 1 climbs through vehicle 0's band 4 m from where vehicle 0 has just left
+    (FleetSpec((FleetVehicle((10, 10), altitude_m=8), FleetVehicle((14, 10), altitude_m=20, takeoff_delay_s=5.5)),
+               Deconfliction(mode="altitude", min_separation_m=10.0, vertical_separation_m=10.0)),
+     "fleet.vehicles[1].takeoff_delay_s", "can be at most"),
+]
+
+
+def random_tracks(problem, spec, T, tls, rng, n):
+    """Tracks on T of n random routes of each vehicle (and of its empty route: the shortest flight)."""
+    from pde_search.model.fitness import FastEvaluator
+    from pde_search.optimizers.legs import LegEncoding
+
+    out = []
+    for i, v in enumerate(spec.vehicles):
+        p = vehicle_problem(problem, spec, i)
+        enc = LegEncoding(p, v.vehicle, evaluator=FastEvaluator(p), vehicle_index=i)
+        tracks = []
+        for g in enc.random(rng, n):
+            flight = predict_flight(p, enc.flight_plan(g), v.vehicle, vehicle_index=i)
+            tracks.append(track_of(T, tls[i], flight.trajectory))
+        empty = np.full((3, T.shape[0]), np.nan)  # climb, then straight down
+        from pde_search.fleet.timeline import fill_track
+        fill_track(T, tls[i].array(), 0.0, *tls[i].start_xy, np.zeros(T.shape[0]), np.zeros(T.shape[0]), *empty)
+        tracks.append(empty)
+        out.append(tracks)
+    return out
+
+
+@pytest.mark.parametrize("spec,field,words", UNAVOIDABLE)
+def test_conflicts_every_plan_has_are_refused_before_planning(spec, field, words):
+    problem = area()
+    with pytest.raises(InvalidParameter) as e:
+        check_fleet(problem, spec)
+    assert e.value.field == field and words in e.value.reason, e.value.reason
+    # the same rule as the planner's check: every pair of routes, random or empty, breaks the constraint
+    tls = [Timeline.of(vehicle_problem(problem, spec, i), v.vehicle) for i, v in enumerate(spec.vehicles)]
+    T = time_grid(tls, math.hypot(problem.width_m, problem.height_m), spec.deconfliction.sample_s)
+    a, b = random_tracks(problem, spec, T, tls, np.random.default_rng(3), 12)
+    for ta in a:
+        for tb in b:
+            assert separation_report([ta, tb], tls, spec.deconfliction).violations == ((0, 1),)
+
+
+def test_one_launch_point_with_time_between_the_flights_is_planned():
+    """30 s between the take-offs from one point at 8 m: vehicle 0 can be down (or away) in time."""
+    spec = FleetSpec((FleetVehicle((10, 10)), FleetVehicle((10, 10), takeoff_delay_s=30.0)),
+                     Deconfliction(min_separation_m=10.0))
+    check_fleet(area(), spec)
+    plan = plan_fleet(area(), spec, seed=1, rounds=0, **BUDGET)
+    assert fine_min_separation(plan) >= 10.0
+
+
+def test_a_fleet_the_door_cannot_refuse_fails_saying_why():
+    """One point, 30 m up, 30 s apart: no check before planning proves it (a mission may last up to the
+    budget plus MISSION_TAIL_S), and the planner finds no plan for vehicle 1."""
+    spec = FleetSpec((FleetVehicle((10, 10), altitude_m=30), FleetVehicle((10, 10), altitude_m=30,
+                                                                         takeoff_delay_s=30.0)),
+                     Deconfliction(min_separation_m=10.0))
+    check_fleet(area(), spec)
+    with pytest.raises(InvalidParameter, match=r"vehicles\[1\].*found no plan that keeps the deconfliction"):
         plan_fleet(area(), spec, seed=1, **BUDGET)
 
 

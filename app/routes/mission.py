@@ -14,6 +14,12 @@
   vehicle rejected the mission (the MISSION_ACK's MAV_MISSION_RESULT is named) or the
   connection could not be opened. Every attempt is recorded on the plan (``uploads``
   in GET /plans/{id}).
+- ``GET /plans/{id}/mission.kmz`` (DJI WPML, ``drone`` and ``rtl`` query parameters),
+  ``/mission.litchi.csv`` (Litchi), ``/sortie.caltopo.json`` (CalTopo / SARTopo: the
+  sortie's track, coverage and POD of the search area; POSTed a CalTopo map, the POD of
+  each of its segments); ``POST /caltopo/request``: a CalTopo map -> the body of
+  ``POST /plans`` (:mod:`pde_search.caltopo`). A map that cannot be read is a 422 naming
+  the member (``body.crs``, ``body.features``...).
 """
 from __future__ import annotations
 
@@ -21,7 +27,7 @@ import re
 import threading
 from typing import Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Query
+from fastapi import APIRouter, Body, Depends, HTTPException, Query
 from fastapi.responses import JSONResponse, Response
 from pydantic import Field
 from starlette.concurrency import run_in_threadpool
@@ -30,6 +36,7 @@ from pde_search.errors import InvalidParameter
 from pde_search.flight.export import EXTENSIONS, render
 from pde_search.flight.mavlink_upload import MissionRejected, VehicleNotResponding, upload_mission
 from pde_search.flight.mission import FENCE_MARGIN_M, build_fence, build_mission, mission_spec
+from pde_search.flight.wpml import DEFAULT_DRONE, DRONES
 
 from .. import store
 from ..db import Database
@@ -111,6 +118,78 @@ def get_gpx(plan_id: str, doc: dict = Depends(get_finished_plan_geojson), option
             responses={200: {"content": {"application/vnd.google-earth.kml+xml": {}}}, **_FILE_RESPONSES})
 def get_kml(plan_id: str, doc: dict = Depends(get_finished_plan_geojson), options=Depends(mission_options)):
     return _file(doc, plan_id, "kml", "path", options)
+
+
+# --------------------------------------------- DJI, Litchi, CalTopo / SARTopo (issue: the drones SAR teams use)
+DroneName = Literal[tuple(DRONES)]  # type: ignore[valid-type]
+_DRONE_DOC = "DJI model: " + "; ".join(f"{k} = {m.name}" for k, m in DRONES.items())
+_CALTOPO_BODY = Body(description="a CalTopo / SARTopo map's GeoJSON export (Export > GeoJSON): segments as polygons "
+                                 "(or Assignment lines), the last known point as a marker titled LKP, the launch "
+                                 "as a marker titled launch/UAV/LZ/ICP", media_type="application/json")
+
+
+def _caltopo_map(body):
+    from pde_search.caltopo import CalTopoInvalid, read_caltopo
+
+    try:
+        return read_caltopo(body)
+    except CalTopoInvalid as exc:
+        raise RequestInvalid([error(("body",) + exc.loc, exc.reason, "caltopo")]) from None
+
+
+@router.get("/plans/{plan_id}/mission.kmz", response_class=Response, dependencies=_read,
+            summary="DJI Pilot 2 mission (WPML .kmz: wpmz/template.kml + wpmz/waylines.wpml)",
+            responses={200: {"content": {"application/vnd.google-earth.kmz": {}}}, **_FILE_RESPONSES})
+def get_wpml(plan_id: str, doc: dict = Depends(get_finished_plan_geojson),
+             drone: DroneName = Query(DEFAULT_DRONE, description=_DRONE_DOC),
+             rtl: bool = Query(True, description="finish with return home (goHome); false: hover (noAction)")):
+    return _file(doc, plan_id, "wpml", "mission", {"autopilot": "px4", "drone": drone, "rtl": rtl})
+
+
+@router.get("/plans/{plan_id}/mission.litchi.csv", response_class=Response, dependencies=_read,
+            summary="Litchi mission CSV (import in Litchi Mission Hub)",
+            responses={200: {"content": {"text/csv": {}}}, **_FILE_RESPONSES})
+def get_litchi(plan_id: str, doc: dict = Depends(get_finished_plan_geojson)):
+    return _file(doc, plan_id, "litchi", "mission", {"autopilot": "px4"})
+
+
+@router.get("/plans/{plan_id}/sortie.caltopo.json", response_class=Response, dependencies=_read,
+            summary="The sortie for CalTopo / SARTopo (GeoJSON: track, coverage, POD of the search area)",
+            responses={200: {"content": {"application/geo+json": {}}}, **_FILE_RESPONSES})
+def get_caltopo(plan_id: str, doc: dict = Depends(get_finished_plan_geojson)):
+    return _file(doc, plan_id, "caltopo", "sortie", {"autopilot": "px4"})
+
+
+@router.post("/plans/{plan_id}/sortie.caltopo.json", response_class=Response,
+             dependencies=[Depends(require_token)],
+             summary="The sortie for CalTopo / SARTopo, with the POD of each segment of the map in the body",
+             responses={200: {"content": {"application/geo+json": {}}}, **_FILE_RESPONSES,
+                        422: {"description": "the map cannot be read (the member is named)"}})
+def post_caltopo(plan_id: str, body: dict = _CALTOPO_BODY, doc: dict = Depends(get_finished_plan_geojson)):
+    return _file(doc, plan_id, "caltopo", "sortie", {"autopilot": "px4", "segments": _caltopo_map(body).segments})
+
+
+@router.post("/caltopo/request", dependencies=[Depends(require_token)],
+             summary="A CalTopo / SARTopo map -> the body of POST /plans (area, last known position, UAV start)",
+             responses={422: {"description": "the map cannot be read, or makes no valid request (named)"}})
+def caltopo_request(body: dict = _CALTOPO_BODY,
+                    start_lat: float | None = Query(None, ge=-90, le=90, description="UAV start (else the map's "
+                                                    "launch marker, else the last known position)"),
+                    start_lon: float | None = Query(None, ge=-180, le=180)):
+    from pde_search.caltopo import plan_request
+    from pde_search.cli import RequestErrors, job_from_request
+
+    if (start_lat is None) != (start_lon is None):
+        raise RequestInvalid([error(("query", "start_lon" if start_lon is None else "start_lat"),
+                                    "give both start_lat and start_lon, or neither", "missing")])
+    m = _caltopo_map(body)
+    req = plan_request(m, start=None if start_lat is None else (start_lat, start_lon))
+    try:
+        job_from_request(req)
+    except RequestErrors as exc:
+        raise RequestInvalid([error(("body",), f"the map makes an invalid plan request: {f}: {msg}", "caltopo")
+                              for f, msg in exc.errors]) from None
+    return {"request": req, "caltopo": m.report()}
 
 
 class UploadRequest(RequestModel):
@@ -196,5 +275,8 @@ async def upload(plan_id: str, body: UploadRequest, doc: dict = Depends(get_fini
 
 
 def _hide(message: str, connection: str, name: str) -> str:
-    """The operator's connection string stays on the server: name the vehicle instead."""
-    return message.replace(f"on {connection}", f"from vehicle {name!r}").replace(connection, repr(name))
+    """The operator's connection string stays on the server: name the vehicle instead (the core's "no
+    heartbeat from a vehicle on udpout:..." reads "no heartbeat from vehicle 'sitl'")."""
+    for phrase in (f"from a vehicle on {connection}", f"on {connection}"):
+        message = message.replace(phrase, f"from vehicle {name!r}")
+    return message.replace(connection, repr(name))

@@ -9,7 +9,8 @@
 
 Every HTML page of the app (the map, ``/docs``, ``/redoc``) carries a Content-Security-Policy
 that lets the browser load nothing from any other host (the tile server excepted, when one
-is configured): ReDoc's bundle, for one, would fetch its logo from a CDN.
+is configured): ReDoc's bundle, for one, would fetch its logo from a CDN. No page may run an
+inline script it was not served with (app.headers adds the policies).
 """
 from __future__ import annotations
 
@@ -65,34 +66,24 @@ def vehicles(settings: Settings = Depends(get_settings)):
     return {"vehicles": names}
 
 
-def content_security_policy(tile_url: str = "") -> str:
-    """The policy of every HTML page: this server only (plus the tile server's origin for images)."""
+def _policy(script_src: str, tile_url: str) -> str:
     img = ["'self'", "data:", "blob:"]
     m = re.match(r"^(https?://[^/?#]+)", tile_url or "")
     if m:
         img.append(m.group(1).replace("{s}", "*"))
-    return ("default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; "
+    return (f"default-src 'self'; script-src {script_src}; style-src 'self' 'unsafe-inline'; "
             f"img-src {' '.join(img)}; font-src 'self' data:; connect-src 'self'; worker-src 'self' blob:; "
-            "frame-ancestors 'self'; base-uri 'self'; form-action 'self'")
+            "object-src 'none'; frame-ancestors 'self'; base-uri 'self'; form-action 'self'")
 
 
-class ContentSecurityPolicy:
-    """Pure ASGI middleware: adds the policy to every text/html response."""
+def content_security_policy(tile_url: str = "") -> str:
+    """The map page's policy: this server only (plus the tile server's origin for images). Scripts come from
+    this server's files only: the page has no inline script. Styles may be inline (the legend's swatches and
+    Leaflet's markers carry style attributes)."""
+    return _policy("'self'", tile_url)
 
-    def __init__(self, app, policy: str):
-        self.app, self.policy = app, policy.encode()
 
-    async def __call__(self, scope, receive, send):
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-
-        async def send_with_policy(message):
-            if message["type"] == "http.response.start":
-                headers = list(message.get("headers") or [])
-                if any(k.lower() == b"content-type" and v.startswith(b"text/html") for k, v in headers):
-                    headers.append((b"content-security-policy", self.policy))
-                    message = {**message, "headers": headers}
-            await send(message)
-
-        await self.app(scope, receive, send_with_policy)
+def docs_content_security_policy(script_hashes: list[str], tile_url: str = "") -> str:
+    """The policy of /docs, its OAuth2 redirect page and /redoc: the map page's, plus the inline scripts
+    of that response by their SHA-256 (Swagger UI starts from one; app.headers computes them)."""
+    return _policy(" ".join(["'self'", *script_hashes]), tile_url)

@@ -49,7 +49,7 @@ from .encoding import Constraint, FleetFlyablePDE
 from .joint import JointEncoding, JointPDE
 from .spec import FleetSpec, vehicle_problem
 from .timeline import (SeparationReport, Timeline, climb_track, pair_conflict, required_m, separation_report,
-                       time_grid, track_of)
+                       time_grid, track_of, unavoidable_conflict)
 
 
 @dataclass
@@ -149,7 +149,8 @@ class _Fleet:
         self._check_climbs()
 
     def _check_climbs(self) -> None:
-        """Climbs are fixed by the spec: two that conflict make the fleet infeasible whatever the plan."""
+        """Climbs are fixed by the spec: two that conflict make the fleet infeasible whatever the plan; so do
+        the conflicts :func:`~pde_search.fleet.timeline.unavoidable_conflict` finds."""
         d_v = self.dec.vertical_gap_m
         for j in range(len(self.spec)):
             for i in range(j):
@@ -163,6 +164,13 @@ class _Fleet:
                         f"{r - self.dec.min_separation_m:.1f} m "
                         "for the sampling): move a start, or delay one take-off (takeoff_delay_s or "
                         "deconfliction.stagger_s)")
+        # what every plan has in common besides the climbs: a vehicle that can be neither down nor far
+        # enough when another climbs, two descents at one launch point that no order of landings keeps apart
+        found = unavoidable_conflict(self.dec, self.T, self.timelines,
+                                     math.hypot(self.problem.width_m, self.problem.height_m))
+        if found is not None:
+            k, name, reason = found
+            raise InvalidParameter(f"fleet.vehicles[{k}].{name}", reason)
 
     def constraint(self, i: int) -> Constraint:
         """What vehicle i must avoid: the planned vehicles' tracks and the others' climbs."""

@@ -82,10 +82,18 @@ class Timeline:
         return np.array([self.t_takeoff_s, self.t0_s, self.start_xy[0], self.start_xy[1], self.altitude_m,
                          self.climb_rate_mps, self.rtl_speed_mps, self.land_rate_mps])
 
+    @property
+    def descent_s(self) -> float:
+        """How long the descent at the start lasts (s): from the mission altitude at LAND_RATE_MPS."""
+        return self.altitude_m / self.land_rate_mps
+
+    def latest_home_s(self, diagonal_m: float) -> float:
+        """Latest possible start of the descent (s after last seen): the budget, its tail, the longest return."""
+        return self.t0_s + self.budget_s + MISSION_TAIL_S + diagonal_m / self.rtl_speed_mps
+
     def latest_landing_s(self, diagonal_m: float) -> float:
         """Latest possible landing (s after last seen): the budget, its tail, the longest return, the descent."""
-        return (self.t0_s + self.budget_s + MISSION_TAIL_S + diagonal_m / self.rtl_speed_mps
-                + self.altitude_m / self.land_rate_mps + 1.0)
+        return self.latest_home_s(diagonal_m) + self.descent_s + 1.0
 
 
 def time_grid(timelines, diagonal_m: float, sample_s: float) -> np.ndarray:
@@ -220,6 +228,111 @@ def required_m(dec, a: Timeline, b: Timeline) -> float:
     """The sampled horizontal distance two vehicles must keep (m): the separation plus what they
     can close in half a sample step (module doc)."""
     return float(dec.min_separation_m) + 0.5 * (a.top_speed_mps + b.top_speed_mps) * float(dec.sample_s)
+
+
+def _fmt(t: float) -> str:
+    return f"{round(t, 1) + 0.0:.1f} s"  # + 0.0: no "-0.0 s" for a take-off at -4e-16 s
+
+
+def unavoidable_conflict(dec, T: np.ndarray, tls, diagonal_m: float) -> tuple[int, str, str] | None:
+    """A conflict between two vehicles that no plan avoids, decided from the timelines alone
+    (before planning): (index of the vehicle whose take-off to move, its field, the reason),
+    or None. What every plan has in common, in this module's timeline model:
+
+    - each vehicle k is at its start from its take-off to t0_k (the climb) and for its whole
+      descent, ``altitude / LAND_RATE_MPS`` long, which begins at the earliest at t0_k (an
+      empty route) and at the latest at :meth:`Timeline.latest_home_s` (the budget, its tail
+      and the longest return); so it cannot be on the ground again before
+      t0_k + descent_s, and between t0_k and then it is within ``top_speed_mps (t - t0_k)``
+      of its start, at a height between ``h - LAND_RATE_MPS (t - t0_k)`` and h;
+    - **departure**: at a sample of T where one vehicle climbs and another can be neither on
+      the ground nor far enough from that start yet (the largest distance it can have flown
+      is still below the separation required, and every height it can be at is within the
+      vertical gap), every plan breaks the constraint there;
+    - **shared launch point** (``separation`` mode, starts closer than the separation
+      required): the two climbs and the two descents happen at those starts, so none of one
+      vehicle's may overlap the other's by more than a sample step; when no placement of the
+      two descents within their earliest and latest times keeps them apart and clear of the
+      other's climb, every plan breaks the constraint.
+
+    The climbs themselves are checked by the caller (both positions are known there). Both
+    rules are necessary conditions of the check :func:`separation_report` makes on every plan,
+    never stricter: a fleet they refuse is one the planner could only fail on.
+    """
+    s = float(dec.sample_s)
+    d_v = dec.vertical_gap_m
+    n = len(tls)
+    for late in range(n):  # the vehicle that takes off later is the one to move
+        for early in range(n):
+            if early == late:
+                continue
+            a, b = tls[early], tls[late]
+            if (a.t_takeoff_s, early) > (b.t_takeoff_s, late):
+                continue
+            r = required_m(dec, a, b)
+            d = math.hypot(a.start_xy[0] - b.start_xy[0], a.start_xy[1] - b.start_xy[1])
+            for m, c in ((a, b), (b, a)):  # m may be flying while c climbs
+                why = _departure(T, m, c, d, r, d_v)
+                if why is not None:
+                    t, reach = why
+                    who_m, who_c = (early, late) if m is a else (late, early)
+                    return late, "takeoff_delay_s", (
+                        f"vehicles[{who_c}] climbs at its start from {_fmt(c.t_takeoff_s)} to {_fmt(c.t0_s)} after "
+                        f"last seen, while vehicles[{who_m}] (first leg at {_fmt(m.t0_s)}, its descent alone takes "
+                        f"{_fmt(m.descent_s)}, so it cannot be down before {_fmt(m.t0_s + m.descent_s)}) can be at "
+                        f"most {d + reach:.1f} m from there at {_fmt(t)}; they need {r:.1f} m: whatever the plan, they "
+                        f"conflict. Delay vehicles[{late}]'s take-off further (takeoff_delay_s, or "
+                        "deconfliction.stagger_s), or move its start")
+            if math.isinf(d_v) and d < r and not _descents_fit(a, b, s, diagonal_m):
+                return late, "takeoff_delay_s", (
+                    f"vehicles[{early}] and vehicles[{late}] take off {d:.1f} m apart (they need {r:.1f} m), so "
+                    f"neither one's climb nor its descent there may overlap the other's: the climbs are "
+                    f"{_fmt(a.t_takeoff_s)} to {_fmt(a.t0_s)} and {_fmt(b.t_takeoff_s)} to {_fmt(b.t0_s)} after "
+                    f"last seen, the descents take {_fmt(a.descent_s)} and {_fmt(b.descent_s)} and begin at the "
+                    f"latest at {_fmt(a.latest_home_s(diagonal_m))} and {_fmt(b.latest_home_s(diagonal_m))}; no "
+                    "order of their landings fits, whatever the plans. Move a start away from the other, fly "
+                    f"lower (a shorter descent), or change vehicles[{late}]'s take-off delay (takeoff_delay_s, "
+                    "or deconfliction.stagger_s)")
+    return None
+
+
+def _departure(T, m: Timeline, c: Timeline, d: float, r: float, d_v: float):
+    """(first sample, m's largest distance from its start there) where c climbs and m is surely
+    airborne, too close and within the vertical gap (see :func:`unavoidable_conflict`); None if none."""
+    eps = 1e-9
+    t_down = m.t0_s + m.descent_s  # m's earliest landing
+    lo, hi = max(c.t_takeoff_s, m.t0_s), min(c.t0_s, t_down)
+    if lo > hi:
+        return None
+    for t in T[(T >= lo - eps) & (T <= hi + eps)]:
+        t = float(t)
+        if not (c.t_takeoff_s <= t <= c.t0_s and m.t0_s < t < t_down):
+            continue  # a sample outside either phase, by rounding: left to the plan's check
+        reach = m.top_speed_mps * (t - m.t0_s)
+        if d + reach >= r - eps:
+            return None  # from here on m can be far enough
+        z_c = min(c.altitude_m, c.climb_rate_mps * (t - c.t_takeoff_s))
+        z_low = max(m.altitude_m - m.land_rate_mps * (t - m.t0_s), 0.0)
+        if max(m.altitude_m - z_c, z_c - z_low) < d_v:
+            return t, reach
+    return None
+
+
+def _descents_fit(a: Timeline, b: Timeline, s: float, diagonal_m: float) -> bool:
+    """Whether the descents of two vehicles sharing a launch point can be placed (each beginning
+    between its first leg and its latest return) so that neither overlaps the other's descent
+    or climb by more than s (see :func:`unavoidable_conflict`)."""
+    def allowed(v: Timeline, other: Timeline) -> list[tuple[float, float]]:
+        lo, hi = v.t0_s, v.latest_home_s(diagonal_m)
+        before = (lo, min(hi, other.t_takeoff_s + s - v.descent_s))  # landed before the other takes off
+        after = (max(lo, other.t0_s - s), hi)  # begun once the other has climbed
+        return [iv for iv in (before, after) if iv[0] <= iv[1]]
+
+    for xa in allowed(a, b):
+        for xb in allowed(b, a):
+            if xb[1] - xa[0] >= a.descent_s - s or xa[1] - xb[0] >= b.descent_s - s:
+                return True
+    return False
 
 
 @dataclass(frozen=True)

@@ -115,10 +115,12 @@ def test_fleet_plan_end_to_end(start_api, start_worker, sqlite_url, two_vehicles
     recorded = api.client.get(f"/plans/{plan_id}").json()["uploads"]
     assert sorted((u["vehicle"], u["result"]) for u in recorded) == [("alpha", "accepted"), ("bravo", "accepted")]
 
-    # a fleet the door cannot refuse but no plan can fly: the plan fails, saying why
+    # a fleet the door cannot refuse (no check before planning proves it infeasible: a mission may last up to
+    # its budget plus a 30 s tail) and the planner finds no plan for: the plan fails, saying why
     r = api.client.post("/plans", json=fleet_request(
-        vehicles=[{"start": latlon(10, 10)}, {"start": latlon(70, 70), "takeoff_delay_s": 10}],
-        deconfliction={"min_separation_m": 300.0}))
+        vehicles=[{"start": latlon(10, 10), "altitude_m": 30}, {"start": latlon(10, 10), "altitude_m": 30,
+                                                                  "takeoff_delay_s": 30}],
+        deconfliction={"min_separation_m": 20.0}))
     assert r.status_code == 202, r.text
     failed_id = r.json()["id"]
     deadline = time.monotonic() + 60
@@ -159,6 +161,15 @@ def start_api(start_api, sqlite_url):  # remember the database of each server (p
      ["body", "fleet", "vehicles", 1, "start"], "north of the search area"),
     ({"vehicles": [{"start": latlon(10, 10)}, {"start": latlon(11, 10)}]},
      ["body", "fleet", "vehicles", 1, "start"], "climb at the same time"),
+    # conflicts every plan has, though the climbs do not overlap (pde_search.fleet.timeline.unavoidable_conflict):
+    # one launch point at 60 m, take-offs 30 s apart: each descent takes 86 s, no order of landings fits
+    ({"vehicles": [{"start": latlon(10, 10), "altitude_m": 60}, {"start": latlon(10, 10), "altitude_m": 60,
+                                                                  "takeoff_delay_s": 30}]},
+     ["body", "fleet", "vehicles", 1, "takeoff_delay_s"], "no order of their landings fits, whatever the plans"),
+    # vehicle 1 climbs while vehicle 0 cannot be down yet, and nothing in the area is 300 m from vehicle 1's start
+    ({"vehicles": [{"start": latlon(10, 10)}, {"start": latlon(70, 70), "takeoff_delay_s": 10}],
+      "deconfliction": {"min_separation_m": 300.0}},
+     ["body", "fleet", "vehicles", 1, "takeoff_delay_s"], "whatever the plan, they conflict"),
     ({"vehicles": [{"start": latlon(10, 10), "altitude_m": 10}, {"start": latlon(70, 10), "altitude_m": 13}],
       "deconfliction": {"mode": "altitude", "vertical_separation_m": 5}},
      ["body", "fleet", "vehicles", 1, "altitude_m"], "altitude bands"),
@@ -176,6 +187,27 @@ def test_bad_fleets_are_422_naming_the_field(client, fleet, loc, words):
     errs = r.json()["detail"]
     assert any(e["loc"] == loc and words in e["msg"] for e in errs), errs
     assert client.get("/plans").json()["total"] == 0  # nothing stored
+
+
+def test_one_launch_point_30_s_apart_is_decided_at_the_door(start_api, sqlite_url):
+    """Two vehicles at one start, the second 30 s later (issue 9): at 60 m no plan can keep them apart (each
+    descent takes 86 s), so the real server answers 422 naming vehicle 1's take-off delay and why, and stores
+    nothing; at the preset's 6.5 m there is time between the flights, and the plan is accepted."""
+    api = start_api(sqlite_url)
+    same = latlon(10, 10)
+    high = fleet_request(vehicles=[{"start": same, "altitude_m": 60}, {"start": same, "altitude_m": 60,
+                                                                       "takeoff_delay_s": 30}],
+                         deconfliction={"min_separation_m": 20.0})
+    r = api.client.post("/plans", json=high)
+    assert r.status_code == 422, r.text
+    [err] = r.json()["detail"]
+    assert err["loc"] == ["body", "fleet", "vehicles", 1, "takeoff_delay_s"], err
+    assert "take off 0.0 m apart (they need 21.0 m)" in err["msg"] and "descents take 85.7 s" in err["msg"], err
+    assert "no order of their landings fits" in err["msg"], err
+    assert api.client.get("/plans").json()["total"] == 0
+    low = fleet_request(vehicles=[{"start": same}, {"start": same, "takeoff_delay_s": 30}],
+                        deconfliction={"min_separation_m": 20.0})
+    assert api.client.post("/plans", json=low).status_code == 202
 
 
 def test_fleet_needs_the_flyable_planner(client):

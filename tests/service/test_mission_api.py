@@ -176,10 +176,12 @@ def test_upload_errors(service):
     r = out["response"]
     assert r.status_code == 504, r.text
     assert 2.4 < out["elapsed"] < 4.0
-    assert r.json()["result"] == "not_responding" and "ghost" in r.json()["detail"]
-    assert "127.0.0.1" not in r.json()["detail"]  # the server does not reveal the vehicle's address
+    assert r.json()["result"] == "not_responding"
+    # named once, and the server does not reveal the vehicle's address
+    assert r.json()["detail"] == "no heartbeat from vehicle 'ghost' within 2.5 s", r.json()
     uploads = client.get(f"/plans/{plan_id}").json()["uploads"]
     assert [(u["vehicle"], u["result"]) for u in uploads] == [("ghost", "not_responding")]
+    assert uploads[0]["detail"] == r.json()["detail"]  # recorded as answered
 
 
 def test_unfinished_plan_is_409(start_api, sqlite_url):
