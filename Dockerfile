@@ -25,10 +25,10 @@ RUN useradd --system --uid 10001 --user-group --home-dir /srv/pde-search pde \
  && chown pde:pde /data "$NUMBA_CACHE_DIR"
 USER pde
 
-# compile the planner's numba code into the image's cache, so a new worker starts planning at once
-# (a host with another CPU model recompiles once, ~20 s, and keeps working)
-RUN python -c "from pde_search.presets import get_preset; from pde_search.planner import make_plan; \
-p = get_preset('experiment'); make_plan(p.problem(cell_m=4.0), p.frame, population=4, iterations=1, seed=0)"
+# compile every kernel of the planners and flight models into the image's cache (pde-search warm-up), so a new
+# worker is ready in seconds; a host with another CPU model would recompile them all at the worker's start
+# (minutes, /healthz "starting"); see NUMBA_CPU_NAME above
+RUN pde-search warm-up
 
 # PDE_HOST=0.0.0.0 makes PDE_PROTECT_READS=auto protect reads: give PDE_API_TOKEN at run time
 ENV DATABASE_URL=sqlite:////data/pde_search.db \

@@ -1,14 +1,19 @@
 # Two-command quick start: `make serve` (install + run the service), `make test` (install + run every test).
 # Installing is done once per change of pyproject.toml (stamp files in the venv), so `make serve` starts
-# offline once installed: nothing is fetched when nothing changed.
+# offline once installed: nothing is fetched when nothing changed. The install compiles the planner too.
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 # stamps: the venv holds the runtime install / the install with the test and bench extras
 INSTALLED := $(VENV)/.installed
 INSTALLED_TEST := $(VENV)/.installed-test
+# stamp: the planner's numba kernels are compiled into numba's on-disk cache (`pde-search warm-up`: about a
+# minute on 2 cores, once per install and per change of a kernel's source), so that the first plan and a new
+# worker start at once instead of compiling for minutes behind a queued plan
+WARMED := $(VENV)/.warmed-up
+KERNEL_SOURCES := $(shell grep -rl --include='*.py' numba pde_search 2>/dev/null)
 
-.PHONY: serve test install install-test bench clean
+.PHONY: serve test install install-test warm-up bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,9 +28,15 @@ $(INSTALLED_TEST): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet -e '.[test,bench]'
 	touch $(INSTALLED) $@
 
-install: $(INSTALLED)
+$(WARMED): $(INSTALLED) $(KERNEL_SOURCES)
+	$(BIN)/pde-search warm-up
+	touch $@
 
-install-test: $(INSTALLED_TEST)
+install: $(INSTALLED) $(WARMED)
+
+install-test: $(INSTALLED_TEST) $(WARMED)
+
+warm-up: $(WARMED)
 
 serve: install
 	$(BIN)/pde-search serve

@@ -8,8 +8,10 @@
    connection would) finds the schema at the newest migration (``no_schema``).
 3. It can write: an UPDATE of the schema version row to itself, rolled back
    (``read_only``, ``disk_full``, ``busy`` when no write lock comes within a few seconds).
-4. Workers: at least one heartbeat younger than ``PDE_WORKER_TIMEOUT_S``, otherwise 503
-   ``degraded`` (plans are accepted but nobody runs them).
+4. Workers: at least one heartbeat younger than ``PDE_WORKER_TIMEOUT_S`` of a worker that is
+   ready (not ``starting``: loading or compiling the planner), otherwise 503: ``starting`` while
+   a live worker warms up (plans are accepted and queued until it is ready), ``degraded`` with
+   no live worker at all (plans are accepted but nobody runs them).
 
 The checks run on an engine of their own, a fresh connection each time,
 so a busy API answers /healthz without queueing it behind its requests; one check runs at
@@ -28,7 +30,7 @@ from sqlalchemy.orm import Session
 from . import dbfaults, store
 from .db import head_revision, sqlite_writable
 from .dbguard import DatabaseFault, SqliteFileGuard
-from .models import utcnow
+from .models import STARTING, utcnow
 from .settings import Settings
 
 #: SQLite busy timeout of the health check's write probe (s): longer means the database is stuck
@@ -80,12 +82,14 @@ def check(db: Session, *, settings: Settings, path: str | None, guard: SqliteFil
     seen: set[str] = set()
     faults = [f for f in faults if not (f["fault"] in seen or seen.add(f["fault"]))]  # each fault once
     now = utcnow()
+    ready = [w for w in workers if w.state != STARTING]
     body: dict = {
-        "status": "unavailable" if faults else ("ok" if workers else "degraded"),
+        "status": "unavailable" if faults else ("ok" if ready else STARTING if workers else "degraded"),
         "database": "ok" if not faults else "; ".join(f"{f['fault']}: {f['detail']}" for f in faults),
         "faults": faults,
         "workers": [{**({"id": w.id, "plan_id": w.plan_id} if show_ids else {}), "state": w.state,
-                     "threads": w.threads, "heartbeat_age_s": round((now - w.heartbeat_at).total_seconds(), 3)}
+                     "threads": w.threads, "heartbeat_age_s": round((now - w.heartbeat_at).total_seconds(), 3),
+                     "started_at": w.started_at.isoformat()}
                     for w in workers],
         "queue": {s: counts.get(s, 0) for s in ("queued", "running", "succeeded", "failed", "cancelled")}
         if counts is not None else {},
@@ -96,6 +100,8 @@ def check(db: Session, *, settings: Settings, path: str | None, guard: SqliteFil
         body["detail"] = f"database fault: {body['database']}"
     elif not workers:
         body["detail"] = f"no worker heartbeat in the last {settings.worker_timeout_s:g} s: start `python -m worker`"
+    elif not ready:
+        body["detail"] = store.warming_up_note(workers, now)
     return (200 if body["status"] == "ok" else 503), body
 
 

@@ -12,6 +12,8 @@ from sqlalchemy.types import TypeDecorator
 QUEUED, RUNNING, SUCCEEDED, FAILED, CANCELLED = "queued", "running", "succeeded", "failed", "cancelled"
 STATUSES = (QUEUED, RUNNING, SUCCEEDED, FAILED, CANCELLED)
 FINISHED = (SUCCEEDED, FAILED, CANCELLED)
+#: the state of a worker that is not ready yet: loading (or, on a fresh install, compiling) the planner
+STARTING = "starting"
 
 
 def utcnow() -> datetime:
@@ -131,6 +133,6 @@ class WorkerRow(Base):
     threads: Mapped[int] = mapped_column(Integer, nullable=False)
     started_at: Mapped[datetime] = mapped_column(UTCDateTime, nullable=False)
     heartbeat_at: Mapped[datetime] = mapped_column(UTCDateTime, nullable=False)
-    #: idle, busy, stopping
+    #: starting (loading or compiling the planner; since started_at), idle, busy, stopping
     state: Mapped[str] = mapped_column(String(16), nullable=False)
     plan_id: Mapped[str | None] = mapped_column(String(32))

@@ -8,7 +8,8 @@ from datetime import timedelta
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
-from .models import (CANCELLED, FAILED, FINISHED, QUEUED, RUNNING, SUCCEEDED, AttemptRow, PlanRow, UploadRow, WorkerRow,
+from .models import (CANCELLED, FAILED, FINISHED, QUEUED, RUNNING, STARTING, SUCCEEDED, AttemptRow, PlanRow, UploadRow,
+                     WorkerRow,
                      utcnow)
 from .planning import JobSpec
 
@@ -138,6 +139,28 @@ def live_workers(db: Session, timeout_s: float) -> list[WorkerRow]:
     return list(db.scalars(select(WorkerRow).where(WorkerRow.heartbeat_at >= since).order_by(WorkerRow.id)))
 
 
+def warming_up_note(workers, now) -> str:
+    """What /healthz and a queued plan say while every live worker is ``starting`` (``workers``: them;
+    which they are, /healthz's ``workers`` says, with their ids where reads are not protected)."""
+    first = min(workers, key=lambda w: w.started_at)
+    who = "1 worker is" if len(workers) == 1 else f"{len(workers)} workers are"
+    return (f"planner warming up: no worker is ready yet; {who} starting, since {first.started_at.isoformat()} "
+            f"({(now - first.started_at).total_seconds():.0f} s): loading the planner's compiled kernels, or "
+            "compiling them on a fresh install (`pde-search warm-up` does that ahead: about a minute); plans are "
+            "accepted and queued until a worker is ready")
+
+
+def waiting_for(db: Session, timeout_s: float) -> tuple[str, str] | None:
+    """Why a queued plan is not claimed, when no live worker is ready: ("worker_warming_up" | "no_worker", note)."""
+    workers = live_workers(db, timeout_s)
+    if any(w.state != STARTING for w in workers):
+        return None
+    if workers:
+        return "worker_warming_up", warming_up_note(workers, utcnow()) + "; this plan starts then"
+    return "no_worker", (f"no worker heartbeat in the last {timeout_s:g} s: this plan starts once a worker runs "
+                         "(`python -m worker`, or `pde-search serve`)")
+
+
 def queue_counts(db: Session) -> dict[str, int]:
     rows = db.execute(select(PlanRow.status, func.count()).group_by(PlanRow.status)).all()
     return {status: int(n) for status, n in rows}
@@ -178,9 +201,15 @@ def plan_view(db: Session, row: PlanRow, root: str = "") -> dict:
 
 
 # ------------------------------------------------------- one call per request
-def plan_view_of(db: Session, plan_id: str, root: str = "") -> dict:
-    """GET /plans/{id}: the view of one plan (raises PlanNotFound)."""
-    return plan_view(db, get_plan(db, plan_id), root)
+def plan_view_of(db: Session, plan_id: str, root: str = "", worker_timeout_s: float | None = None) -> dict:
+    """GET /plans/{id}: the view of one plan (raises PlanNotFound); a queued one says what it waits for when
+    no worker is ready (``worker_timeout_s``: the heartbeat age of a live worker)."""
+    view = plan_view(db, get_plan(db, plan_id), root)
+    if view["status"] == QUEUED and worker_timeout_s is not None:
+        why = waiting_for(db, worker_timeout_s)
+        if why is not None:
+            view["waiting"], view["note"] = why
+    return view
 
 
 def plan_list_view(db: Session, *, status: str | None, limit: int, offset: int, root: str = "") -> dict:

@@ -20,13 +20,3 @@ def fleet_document(problem, frame, fleet: dict, *, population: int, iterations: 
                       joint=bool(fleet.get("joint", False)), callback=progress,
                       cancel=cancel, threads=threads)
     return fleet_geojson(plan)
-
-
-def warm_up_fleet(threads: int) -> None:
-    """Load (or compile) the fleet planner's kernels, the joint check's included: a tiny fleet."""
-    from pde_search.fleet import Deconfliction, FleetSpec, FleetVehicle, plan_fleet
-    from pde_search.presets import get_preset
-
-    spec = FleetSpec((FleetVehicle((10.0, 10.0)), FleetVehicle((70.0, 10.0))), Deconfliction(min_separation_m=5.0))
-    plan_fleet(get_preset("experiment").problem(cell_m=4.0), spec, population=4, iterations=1, seed=0, rounds=0,
-               joint=True, threads=threads)

@@ -40,21 +40,13 @@ class _Run:
         self.last_renew = time.monotonic()
 
 
-def warm_up_planner(threads: int) -> None:
-    """Run every kind of plan a worker runs once, tiny: numba loads the kernels from its on-disk
-    cache, or compiles them into it (a fresh checkout: a minute or two)."""
-    from pde_search.model.posterior import posterior_heat_map, sortie_outlook
-    from pde_search.planner import make_plan
-    from pde_search.presets import get_preset
-    from worker.fleet import warm_up_fleet
+def warm_up_planner(threads: int, progress=None):
+    """Load every kernel a worker's plans use from numba's on-disk cache, or compile them into it (a fresh
+    install that skipped ``pde-search warm-up``: a minute or two): :func:`pde_search.warmup.warm_up`, in
+    this process. Returns its report."""
+    from pde_search.warmup import warm_up
 
-    preset = get_preset("experiment")
-    for algorithm in ("flyable_pde", "pde"):  # the default and the paper's kernels (and the flight model)
-        plan = make_plan(preset.problem(cell_m=4.0), preset.frame, algorithm=algorithm, population=4,
-                         iterations=1, seed=0, threads=threads)
-    sortie_outlook(plan.problem, plan.flight.looks, plan.flight.looks)  # a search's kernels
-    posterior_heat_map(plan.problem, plan.flight.looks)
-    warm_up_fleet(threads)  # the fleet planner's kernels
+    return warm_up(jobs=1, threads=threads, progress=progress)
 
 
 class Worker:
@@ -118,8 +110,17 @@ class Worker:
         """Load (or, in a fresh checkout, compile) the planner's numba code before claiming any plan,
         so that no lease is held while compiling."""
         t0 = time.perf_counter()
-        warm_up_planner(self.threads)
-        log.info("worker %s: planner ready in %.2f s", self.id, time.perf_counter() - t0)
+        last = [0.0]
+
+        def progress(p) -> None:  # a line every 10 s while it compiles (not when it only loads)
+            if p.compiled and not p.finished and time.monotonic() - last[0] >= 10.0:
+                last[0] = time.monotonic()
+                log.info("worker %s: compiling the planner (a fresh install; `pde-search warm-up` does it ahead): "
+                         "%d/%d kernels, %.0f s", self.id, p.done, p.total, p.elapsed_s)
+
+        report = warm_up_planner(self.threads, progress)
+        log.info("worker %s: planner ready in %.2f s (%d kernels: %d compiled, %d loaded from the cache)", self.id,
+                 time.perf_counter() - t0, report.done, report.compiled, report.done - report.compiled)
 
     def run(self) -> int:
         s = self.settings

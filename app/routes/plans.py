@@ -67,9 +67,11 @@ async def get_geojson(text: str = Depends(get_finished_plan_geojson_text)):
 
 @router.get("/plans/{plan_id}", response_model=PlanView, summary="A plan: status, progress, result",
             responses={404: {}}, dependencies=_read)
-async def get_plan(plan_id: str, request: Request, database: Database = Depends(get_database)):
+async def get_plan(plan_id: str, request: Request, database: Database = Depends(get_database),
+                   settings: Settings = Depends(get_settings)):
+    """A queued plan says, in ``waiting`` and ``note``, when no worker is ready to run it (one warming up, or none)."""
     try:
-        return await database.run(_plan_view_json, plan_id, _root(request))
+        return await database.run(_plan_view_json, plan_id, _root(request), settings.worker_timeout_s)
     except store.PlanNotFound as exc:
         raise plan_not_found(exc) from None
 

@@ -192,7 +192,8 @@ def prepare_looks(x, y, psi, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, 
     mixed), mixed True when q differs between live looks. One call for all looks: a numba call
     that passes arrays costs atomic reference counts, per call.
     """
-    return prepare_looks_cs(x, y, psi, x, x, False, t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, isq, compact)
+    return prepare_looks_cs(x, y, psi, x, x, np.bool_(False), t, geom, p_d, cell, nx, ny, vx, vy, F, J0, J1, lq, isq,
+                            np.bool_(compact))  # not literals: one compiled prepare_looks_cs for every caller
 
 
 @nb.njit(cache=True, inline="always")
@@ -291,7 +292,7 @@ def look_runs(x, y, psi, t, geom, cell, nx, ny, vx, vy):
     j1s = np.empty(max(n, 1), np.int64)
     lq = np.empty(max(n, 1))
     isq = np.empty(max(n, 1), np.int64)
-    prepare_looks(x, y, psi, t, geom, np.zeros(n), cell, nx, ny, vx, vy, F, j0s, j1s, lq, isq, False)
+    prepare_looks(x, y, psi, t, geom, np.zeros(n), cell, nx, ny, vx, vy, F, j0s, j1s, lq, isq, np.bool_(False))
     cap = 0
     for k in range(n):
         if j1s[k] >= j0s[k]:

@@ -245,7 +245,8 @@ def _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, b
 @nb.njit(cache=True)
 def looks_j(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws):
     """J(A + looks) by the run sweep (see the module docstring for the arguments)."""
-    return looks_j_cs(x, y, psi, x, x, False, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws)
+    # np.bool_, not a literal False/True: one compiled looks_j_cs (and prepare_looks_cs) for every caller
+    return looks_j_cs(x, y, psi, x, x, np.bool_(False), t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy, fixed, ws)
 
 
 @nb.njit(cache=True)
@@ -258,7 +259,7 @@ def looks_j_cs(x, y, psi, cos_psi, sin_psi, have_cs, t, geom, p_d, mass_x, cum_x
     nx = mass_x.shape[0]
     ny = mass_y.shape[0]
     n_live, jmin, jmax, mixed = prepare_looks_cs(x, y, psi, cos_psi, sin_psi, have_cs, t, geom, p_d, cell, nx, ny, vx,
-                                                 vy, F, J0, J1, lq, isq, True)
+                                                 vy, F, J0, J1, lq, isq, np.bool_(True))
     if n_live == 0:
         return j_fixed
     if mixed:

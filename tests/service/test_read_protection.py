@@ -33,7 +33,8 @@ def protected(tmp_path_factory):
         w = Worker(Settings(database_url=url, planner_threads=1))
         for _ in range(2):
             assert w.run_job(queue.claim(w.Session, w.id, 60)) == "succeeded"
-        w._beat()  # a worker heartbeat, for /healthz
+        w.ready = True  # its kernels are loaded: it ran the two plans
+        w._beat()  # a ready worker's heartbeat, for /healthz
         w.engine.dispose()
         yield c, pid, fid
 
