@@ -15,6 +15,9 @@ mission speed without slowing, facing each leg's direction, so the flight time i
 length / speed). Then the compiled core's speed on a 10-leg, 100 s mission, and the yaw
 integration step's effect.
 
+Then the issue's wind flights (:data:`pde_search.flight.wind.SITL_WIND_FLIGHTS`, flown times only):
+the model's time at each checked direction against the flown time (target: within 10 %).
+
 Usage: python bench/flight_model.py [--out bench/results/flight_model.md] [--logs DIR]
 Timings are noisy on a shared machine: the script reports the load average.
 """
@@ -35,6 +38,7 @@ from pde_search.flight import arducopter
 from pde_search.flight.flightlog import load_log, log_names
 from pde_search.flight.trajectory import FlightPlan, core_inputs, predict
 from pde_search.flight.vehicle import ArduCopter
+from pde_search.flight.wind import EVERY_45, SITL_WIND_FLIGHTS, WindFlight, predicted_times
 
 from machine import cpu_model  # noqa: E402  (bench/machine.py, beside this script)
 
@@ -191,6 +195,84 @@ def tracking_check() -> float:
     return float(angle_diff_deg(a.sample(t).heading_deg, b.sample(t).heading_deg).max())
 
 
+WIND_TARGET_PCT = 10.0
+
+
+def wind_rows():
+    """Per wind flight (pde_search.flight.wind.SITL_WIND_FLIGHTS): the model's times at the directions
+    checked and at every 45 degrees (calm flights: one time)."""
+    rows = []
+    for f in SITL_WIND_FLIGHTS:
+        checked = predicted_times(f)
+        every = predicted_times(WindFlight(f.name, f.points, f.speed_mps, f.wind_mps, EVERY_45, f.flown_s)) \
+            if f.wind_mps > 0 else None
+        lo, hi = f.flown_s
+        rows.append(dict(flight=f, checked=checked, every=every,
+                         err_lo=100.0 * (checked.min() - lo) / lo, err_hi=100.0 * (checked.max() - hi) / hi,
+                         ok=bool(np.all(checked >= lo * (1 - WIND_TARGET_PCT / 100))
+                                 and np.all(checked <= hi * (1 + WIND_TARGET_PCT / 100))
+                                 and abs(checked.min() - lo) <= WIND_TARGET_PCT / 100 * lo
+                                 and abs(checked.max() - hi) <= WIND_TARGET_PCT / 100 * hi)))
+    return rows
+
+
+def wind_section(rows) -> list[str]:
+    L = ["## In wind: the issue's ArduCopter 4.7 SITL flights\n"]
+    v = ArduCopter()
+    L.append("Flown in the same autopilot (SITL, default copter parameters, a steady wind the same at every height; "
+             "times from the first to the last waypoint, as the issue's table gives them; no logs of these flights "
+             "are here, only their times). Model: `predict(plan, ArduCopter(wind_speed_mps=..., wind_from_deg=...))` "
+             f"with the defaults (max_ground_speed_mps = {v.max_ground_speed_mps:g} m/s, the calm top air speed; "
+             f"drag_linear_fraction = {v.drag_linear_fraction:g}, fitted to the leg across 8 m/s). Patterns as "
+             "`pde_search.flight.wind` builds them: the leg and the first sweeps and legs go east, the lawnmower "
+             "steps north, the zigzag turns left, the spiral turns left. Directions: where the wind blows from "
+             "(compass). The issue does not give the directions of the lawnmower, zigzag and spiral flights: the "
+             "model is checked at the ones listed (see the notes) and shown at every 45 degrees. "
+             f"Target: within {WIND_TARGET_PCT:g} % of each flown time. Reproduce: "
+             "`.venv/bin/python bench/flight_model.py` (this whole file), "
+             "`.venv/bin/python -m pytest -q tests/test_wind.py` (a test per row).\n")
+    L.append("| flight | commanded (m/s) | wind (m/s) | directions checked (from, deg) | flown (s) | model (s) "
+             "| error | met | model at N / NE / E / SE / S / SW / W / NW (s) |")
+    L.append("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        f = r["flight"]
+        lo, hi = f.flown_s
+        flown = f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
+        c = r["checked"]
+        model = f"{c.min():.1f}" if len(c) == 1 else f"{c.min():.1f}-{c.max():.1f}"
+        err = f"{r['err_lo']:+.1f} %" if lo == hi and len(c) == 1 else f"{r['err_lo']:+.1f} / {r['err_hi']:+.1f} %"
+        every = " / ".join(f"{t:.1f}" for t in r["every"]) if r["every"] is not None else "(calm)"
+        dirs = ", ".join(f"{d:g}" for d in f.from_deg) if f.wind_mps > 0 else "-"
+        L.append(f"| {f.name} | {f.speed_mps:g} | {f.wind_mps:g} | {dirs} | {flown} | {model} | {err} | "
+                 f"{'yes' if r['ok'] else '**no**'} | {every} |")
+    L.append("")
+    ok = sum(r["ok"] for r in rows)
+    L.append(f"Within {WIND_TARGET_PCT:g} %: {ok}/{len(rows)} rows, {verdict(ok == len(rows))} (worst "
+             f"{max(max(abs(r['err_lo']), abs(r['err_hi'])) for r in rows):.1f} %; for a range: the model's "
+             "fastest and slowest direction against the flown range's ends).\n")
+    L.append("- **The model**: every leg is flown at min(commanded, the fastest ground speed the airframe holds "
+             "along it), the rest as in calm air (`pde_search/flight/wind.py`). With the nose on the ground track "
+             "(WP_YAW_BEHAVIOR 2), the air velocity is (v - w_along, -w_across) in body axes; each axis' drag, as "
+             "a share of what the lean limit balances, is g(a) = (1 - f)(a/V)|a/V| + f a/V, and the leg is "
+             "flyable at v while g(v - w_along)^2 + g(w_across)^2 <= 1. Into a wind: V - w (6 and 2 m/s for "
+             "4 and 8 m/s, as flown); with it: the commanded speed; across 8 m/s: 7.6 m/s.")
+    L.append("- **The lawnmower's directions**: along its sweeps (from 90 or 270) its two upwind sweeps alone "
+             "take 2 x 60 s at the 2 m/s the vehicle makes into 8 m/s (177 s in all), and from 180 (cross legs "
+             "downwind, sweeps across the wind at 7.5 m/s) it takes 92 s: neither is in the flown 126-133 s, so "
+             "the flights must have had the wind off those; the model is checked at the other five.")
+    L.append("- **Not modelled** (no wind log to fit): the position controller's transient errors in wind "
+             "(overshoot of a corner flown downwind), acceleration limited by the lean left after the drag (the "
+             "flight with 8 m/s behind took the calm time, so WPNAV_ACCEL stands), wind varying with height. "
+             "The heading is the calm model's: WP_YAW_BEHAVIOR 2 keeps the nose (and the camera) on the ground "
+             "track in wind; the body leans into the wind and its air velocity is off the nose by the crab angle "
+             "(reported per leg in a plan's `wind.legs`).")
+    L.append("- **At 15 m/s in calm air** the vehicle flies its 10 m/s top air speed; the lawnmower and the "
+             "zigzag take 115.2 / 49.0 s in the model against 118.7 / 50.6 s flown (-3 %): the S-curves and "
+             "corner rules of the calm model, unchanged.")
+    L.append("")
+    return L
+
+
 def verdict(ok: bool) -> str:
     return "met" if ok else "**missed**"
 
@@ -210,6 +292,7 @@ def main(argv=None) -> int:
     speeds = speed_table(prefixes)
     track_diff = tracking_check()
     steps = yaw_step_study(prefixes)
+    winds = wind_rows()
 
     L = []
     L.append("# Flight model vs the flown ArduCopter 4.7 SITL logs\n")
@@ -264,7 +347,8 @@ def main(argv=None) -> int:
              "itself is uncertain by about 0.1-0.2 s (the start of motion after t0 varies by that much between "
              "flights with the same first leg). This floors the position error of every log at a few tenths of "
              "a metre at 5 m/s and is part of `start_latency_s` (0.45 s) being a fit.")
-    L.append("- **Above 10 m/s**: asked for 15 m/s the SITL vehicle flew 10 m/s (`max_ground_speed_mps`); the "
+    L.append("- **Above 10 m/s**: asked for 15 m/s the SITL vehicle flew 10 m/s (`max_ground_speed_mps`: its top "
+             "air speed at the lean limit, as the wind flights below confirm); the "
              "model caps the leg speed there and is 3 % short on that flight because the vehicle approaches its "
              "top speed slowly.")
     L.append("- **Yaw** tracks within a few degrees except in the turn itself: a 180-degree reversal yaws the long "
@@ -273,8 +357,10 @@ def main(argv=None) -> int:
              "tenths of a second apart from the vehicle.")
     L.append("- Not covered by any log, so unvalidated: holds, DO_CHANGE_SPEED between legs (the model plans a leg "
              "at its own speed from its start; ArduPilot re-plans the already started S-curve), CONDITION_YAW "
-             "sweeps with a rate, WP_YAW_BEHAVIOR other than 2, and the whole PX4 model.")
+             "sweeps with a rate, WP_YAW_BEHAVIOR other than 2, and the whole PX4 model (a PX4 plan's flown J is an "
+             "unchecked prediction: its GeoJSON says `plan.vehicle.validated: false`).")
     L.append("")
+    L.extend(wind_section(winds))
     L.append("## Speed of the compiled core\n")
     label, legs, dur, nsamp, times, us_py = speeds[0]
     L.append(f"`arducopter.fly` called from compiled code (best of 15 batches of 200 calls), poses at one "
@@ -307,7 +393,10 @@ def main(argv=None) -> int:
              "held back) and jittered by t0's telemetry.")
     L.append("- `tracking_lag_s` = 0.1: the vehicle is where the target was 0.1 s earlier; with the latency fixed, "
              "it minimises the mean position RMS over the 15 logs (grid 0-0.15 s).")
-    L.append("- `max_ground_speed_mps` = 10: the 15 m/s flight never exceeded 10 m/s.")
+    L.append("- `max_ground_speed_mps` = 10: the 15 m/s flight never exceeded 10 m/s; into a 4 / 8 m/s wind the "
+             "SITL vehicle made good 6 / 2 m/s (the issue's wind flights): the top air speed.")
+    L.append("- `drag_linear_fraction` = 0.6 (wind only): the 150 m leg across an 8 m/s wind, 26.2 s flown "
+             "(0 gives 23.9 s, 1 gives 30.7 s).")
     L.append("- Everything else is an ArduPilot parameter (the logs' values) or ArduPilot's own rule: the S-curve "
              "jerk/snap from WPNAV_JERK and ATC_INPUT_TC (0.15 s, ArduCopter's default, not in the logs), the "
              "corner tests (WPNAV_RADIUS, speed, 2 x WPNAV_ACCEL), the 5 % speed threshold of the yaw target, "

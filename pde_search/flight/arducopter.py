@@ -23,6 +23,15 @@ Translation
     leg starts ``start_latency_s`` after the mission's first waypoint becomes current;
     no leg is flown faster than ``max_ground_speed_mps``.
 
+Wind
+    With a wind (params K_WIND_X, K_WIND_Y: the air's velocity over the ground) each leg is
+    planned at the ground speed the airframe holds along it (:func:`wind_ground_speed`: the
+    drag of the air velocity = ground velocity - wind, per body axis with the nose on the
+    track, against the lean limit that sets the calm top speed ``max_ground_speed_mps``),
+    if that is below its commanded speed; a tail wind lets it fly its commanded speed above
+    the calm top speed. Everything else as in calm air; calm air (0, 0) takes the calm path
+    exactly. See :mod:`pde_search.flight.wind`.
+
 Yaw
     The autopilot's yaw target (autoyaw): with WP_YAW_BEHAVIOR 1/2 the direction of the
     target velocity (AC_PosControl, updated while the target speed exceeds 5 % of the leg
@@ -91,7 +100,10 @@ K_LAG = 11
 K_VMAX = 12
 K_YAW_STEP = 13
 K_TRACK = 14         # corners with turn rate below this fraction of ATC_SLEW_YAW: exact
-N_PARAMS = 15
+K_WIND_X = 15        # the air's velocity over the ground, east (m/s); 0 and 0: calm
+K_WIND_Y = 16        # ... north (m/s)
+K_DRAG_LIN = 17      # drag_linear_fraction (see wind_ground_speed)
+N_PARAMS = 18
 
 #: AC_PosControl updates its yaw target only above this fraction of the leg speed
 YAW_SPEED_FRACTION = 0.05
@@ -104,6 +116,9 @@ _SETTLED = 1e-3      # rad and rad/s: the yaw follower counts as settled below t
 #: a corner counts as trackable if its midpoint turn rate is within params[K_TRACK] of
 #: ATC_SLEW_YAW and reaching it takes within this fraction of ATC_ACCEL_Y_MAX
 _TRACK_ACCEL = 0.5
+#: in wind, no leg is planned slower than this (m/s): a leg the vehicle cannot fly against
+#: the wind crawls (the planner refuses such winds: pde_search.flight.wind.check_wind)
+MIN_WIND_GROUND_SPEED = 0.05
 
 
 @njit(cache=True, inline='always')
@@ -195,6 +210,29 @@ def _crossing_time(prof, o, speed):
 
 
 @njit(cache=True)
+def _drag_inverse(r, lin):
+    """x >= 0 with (1 - lin) x^2 + lin x = r (r >= 0): the air speed, in units of the top speed,
+    whose drag takes the share r of the lean limit (stable form of the quadratic's root)."""
+    return 2.0 * r / (lin + math.sqrt(lin * lin + 4.0 * (1.0 - lin) * r))
+
+
+@njit(cache=True)
+def wind_ground_speed(ux, uy, wind_x, wind_y, vair, lin):
+    """The fastest ground speed (m/s) along the unit direction (ux, uy) in the wind (wind_x,
+    wind_y) (the air's velocity over the ground, m/s), nose on the track: the drag of each body
+    axis, as a share of what the lean limit balances, is (1 - lin) (a/vair)|a/vair| + lin a/vair
+    for an air speed a along it (vair: the calm top speed, where the share is 1), and the two
+    axes' shares may add up (as a vector) to 1. Returns <= 0 when the leg cannot be flown
+    (a cross wind beyond the limit returns -1; a head wind beyond it its negative excess)."""
+    along = ux * wind_x + uy * wind_y
+    across = abs(ux * wind_y - uy * wind_x) / vair
+    side = (1.0 - lin) * across * across + lin * across
+    if side >= 1.0:
+        return -1.0
+    return along + vair * _drag_inverse(math.sqrt(1.0 - side * side), lin)
+
+
+@njit(cache=True)
 def schedule(wx, wy, speed, hold, params, prof, ux, uy, vlim, start, arrive, complete):
     """Plan the legs: fill the S-curve profiles ``prof`` (n * LEG_SIZE, flat), unit directions
     ``ux, uy``, speed limits ``vlim``, the S-curve start times ``start``, the arrival times
@@ -202,6 +240,9 @@ def schedule(wx, wy, speed, hold, params, prof, ux, uy, vlim, start, arrive, com
     n = wx.shape[0] - 1
     cur = params[K_SPEED]
     vmax = params[K_VMAX]
+    wind_x = params[K_WIND_X]
+    wind_y = params[K_WIND_Y]
+    windy = wind_x != 0.0 or wind_y != 0.0
     for i in range(n):
         dx = wx[i + 1] - wx[i]
         dy = wy[i + 1] - wy[i]
@@ -215,6 +256,9 @@ def schedule(wx, wy, speed, hold, params, prof, ux, uy, vlim, start, arrive, com
         if speed[i] > 0.0:
             cur = speed[i]
         vlim[i] = min(cur, vmax)
+        if windy and length > 0.0:  # the ground speed the airframe holds along this leg in the wind
+            vg = wind_ground_speed(ux[i], uy[i], wind_x, wind_y, vmax, params[K_DRAG_LIN])
+            vlim[i] = min(cur, max(vg, MIN_WIND_GROUND_SPEED))
         leg_profile(length, vlim[i], params[K_ACCEL], params[K_JERK], params[K_SNAP], prof, i * LEG_SIZE)
     if n == 0:
         return
@@ -237,7 +281,7 @@ def schedule(wx, wy, speed, hold, params, prof, ux, uy, vlim, start, arrive, com
                 start[i + 1] = complete[i]
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True)
 def _target_velocity(prof, ux, uy, start, n, tt, j0):
     """(vx, vy, ax, ay) of the position target at time ``tt``; legs before ``j0`` are over."""
     vx = 0.0
@@ -256,7 +300,7 @@ def _target_velocity(prof, ux, uy, start, n, tt, j0):
     return vx, vy, ax, ay
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True)
 def _first_active(prof, start, n, tt, j0):
     """Advance ``j0`` past legs whose S-curve ended before ``tt``."""
     while j0 < n and start[j0] + prof[j0 * LEG_SIZE + P_T] <= tt:
@@ -368,7 +412,7 @@ def sample_yaw(prof, ux, uy, vlim, start, complete, yaw_mode, yaw_arg, yaw_rate,
     wa = np.empty(3 * n + 1)
     wb = np.empty(3 * n + 1)
     wl = np.empty(3 * n + 1, dtype=np.int64)
-    nw = 0
+    nw = np.int64(0)  # not the literal 0: _merge_windows is compiled for int64 only, not for Literal[int](0) too
     for i in range(n):
         mode_start = complete[i - 1] if i > 0 else 0.0
         wa[nw] = mode_start

@@ -294,6 +294,8 @@ def predict(plan: FlightPlan, vehicle: Vehicle | None = None) -> Trajectory:
         vehicle = ArduCopter()
     if not isinstance(plan, FlightPlan):
         raise InvalidParameter("plan", f"must be a FlightPlan, got {type(plan).__name__}")
+    if getattr(vehicle, "wind_speed_mps", 0.0) > 0.0:
+        _check_legs_in_wind(plan, vehicle)
     inp = core_inputs(plan, vehicle)
     reached = np.empty(len(plan.legs))
     e = np.empty(0)
@@ -301,6 +303,24 @@ def predict(plan: FlightPlan, vehicle: Vehicle | None = None) -> Trajectory:
                                  inp.yaw_rate, inp.psi0, inp.params, e, e.copy(), e.copy(),
                                  e.copy(), e.copy(), reached)
     return Trajectory(plan, vehicle, reached, float(duration), inp)
+
+
+def _check_legs_in_wind(plan: FlightPlan, vehicle: Vehicle) -> None:
+    """InvalidParameter naming ``wind.speed_mps`` if a leg of ``plan`` cannot be flown against the
+    vehicle's wind (its airframe makes no headway along it)."""
+    from .wind import ground_speed_limit_mps
+
+    x, y = plan.start_x_m, plan.start_y_m
+    for i, leg in enumerate(plan.legs):
+        dx, dy = leg.x_m - x, leg.y_m - y
+        x, y = leg.x_m, leg.y_m
+        if dx * dx + dy * dy <= 0.0:
+            continue
+        course = compass_deg(math.atan2(dy, dx))
+        if ground_speed_limit_mps(vehicle, course) < _ac.MIN_WIND_GROUND_SPEED:
+            raise InvalidParameter("wind.speed_mps", f"leg {i} (course {course:.0f} deg) cannot be flown against a "
+                                   f"{vehicle.wind_speed_mps:g} m/s wind from {vehicle.wind_from_deg:g} deg: the "
+                                   "airframe makes no headway along it")
 
 
 def sweep_duration_s(sweep_deg: float, rate_dps: float = 0.0, vehicle: Vehicle | None = None) -> float:

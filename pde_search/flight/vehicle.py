@@ -78,6 +78,10 @@ ARDUCOPTER_RANGES: dict[str, tuple[float, float, bool]] = {
     "max_ground_speed_mps": (0.0, 100.0, False),
     "yaw_step_s": (0.0, 0.5, False),
     "yaw_track_fraction": (0.0, 1.0, True),
+    "drag_linear_fraction": (0.0, 1.0, True),
+    "wind_speed_mps": (0.0, 50.0, True),
+    "wind_from_deg": (0.0, 360.0, True),   # [0, 360): 360 refused in __post_init__
+    "gust_mps": (0.0, 50.0, True),
 }
 
 
@@ -126,9 +130,11 @@ class ArduCopter:
     #: (AC_PosControl follows with feed-forward). Fitted: with start_latency_s fixed by the
     #: reached events, 0.1 s minimises the mean position RMS over the 15 logs.
     tracking_lag_s: float = 0.1
-    #: model constant: the fastest the airframe flies (m/s). Fitted: asked for 15 m/s
-    #: (straight_150m_15mps) the SITL quad never exceeded 10 m/s. Whether that is drag at
-    #: the lean-angle limit or WPNAV_SPEED acting as a cap is not identified by these logs.
+    #: model constant: the fastest the airframe flies through the air (m/s): where its drag
+    #: takes all the lean the limit (ATC_ANGLE_MAX, 30 degrees by default) allows; in calm air
+    #: its top ground speed. Fitted: asked for 15 m/s (straight_150m_15mps) the SITL quad never
+    #: exceeded 10 m/s, and into a 4 / 8 m/s wind it made good 6 / 2 m/s (the issue's wind
+    #: flights): a drag limit on the air speed, not WPNAV_SPEED acting as a cap.
     max_ground_speed_mps: float = 10.0
     #: model constant: integration step (s) of the yaw follower. 0.2 s keeps the headings
     #: within 5 degrees of a 400 Hz integration on all 15 logs (and the errors against the
@@ -139,9 +145,25 @@ class ArduCopter:
     #: tracked exactly by the feed-forward yaw control: the heading is the target's, with
     #: no integration (0 = always integrate). Matches a 400 Hz integration within 0.01 deg.
     yaw_track_fraction: float = 0.95
+    #: model constant (wind): the share of the airframe's drag at its top air speed that grows
+    #: linearly with the air speed (rotor and momentum drag); the rest grows with its square, per
+    #: body axis (ArduPilot's SITL multicopter has both). It sets what the vehicle makes good
+    #: across a wind (pde_search.flight.wind). Fitted: 0.6 flies the 150 m leg across an 8 m/s
+    #: wind in the 26.2 s the SITL vehicle took (0 gives 23.9 s, 1 gives 30.7 s).
+    drag_linear_fraction: float = 0.6
+    #: flight condition, not a parameter: the steady wind at the flight altitude (m/s; 0 =
+    #: calm), the compass direction it blows from (degrees in [0, 360), 90 = from the east) and a
+    #: gust margin (m/s) that counts only in the check that the vehicle can make headway
+    #: (pde_search.flight.wind.with_wind / check_wind), not in the predicted flight
+    wind_speed_mps: float = 0.0
+    wind_from_deg: float = 0.0
+    gust_mps: float = 0.0
 
     def __post_init__(self):
         _check(self, ARDUCOPTER_RANGES)
+        if self.wind_from_deg >= 360.0:
+            raise InvalidParameter("vehicle.wind_from_deg",
+                                   f"must be in [0, 360) compass degrees, got {self.wind_from_deg}")
         if self.WP_YAW_BEHAVIOR not in (0, 1, 2, 3) or isinstance(self.WP_YAW_BEHAVIOR, bool):
             raise InvalidParameter("vehicle.WP_YAW_BEHAVIOR",
                                    f"must be 0, 1, 2 or 3, got {self.WP_YAW_BEHAVIOR!r}")
@@ -208,6 +230,11 @@ class ArduCopter:
         p[_ac.K_VMAX] = self.max_ground_speed_mps
         p[_ac.K_YAW_STEP] = self.yaw_step_s
         p[_ac.K_TRACK] = self.yaw_track_fraction
+        if self.wind_speed_mps > 0.0:  # the air's velocity over the ground (east, north)
+            a = math.radians(self.wind_from_deg)
+            p[_ac.K_WIND_X] = -self.wind_speed_mps * math.sin(a)
+            p[_ac.K_WIND_Y] = -self.wind_speed_mps * math.cos(a)
+        p[_ac.K_DRAG_LIN] = self.drag_linear_fraction
         return p
 
 

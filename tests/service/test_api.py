@@ -36,7 +36,8 @@ def test_post_returns_202_with_location_and_links(client):
                                "optimizer": {"algorithm": "flyable_pde", "population": 40, "iterations": 10, "seed": 1,
                                              "coarse_cell_m": None, "fine_iterations": 10},
                                "grid": {"cell_m": 1.0}, "last_seen": None, "takeoff": None, "looks": 30,
-                               "vehicle": {"autopilot": "ardupilot", "params": {}}}
+                               "vehicle": {"autopilot": "ardupilot", "params": {}},
+                               "wind": {"speed_mps": 0.0, "from_deg": 0.0, "gust_mps": 0.0}}
     assert plan["problem"]["mu0_xy"] == [50.0, 70.0] and plan["problem"]["sigma_m"] == 20.0
 
 

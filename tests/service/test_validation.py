@@ -130,6 +130,13 @@ BAD = [
                                                       ("vehicle", {"autopilot": "px4"})), "uav.max_speed_mps"),
     ("scenario with a bad vehicle parameter", {"scenario": "1", "vehicle": {"params": {"WPNAV_ACCEL": -1}}},
      "vehicle.params.WPNAV_ACCEL"),
+    ("negative wind speed", mutated(("wind", {"speed_mps": -1})), "wind.speed_mps"),
+    ("wind direction 360", mutated(("wind", {"speed_mps": 3, "from_deg": 360})), "wind.from_deg"),
+    ("negative wind direction", mutated(("wind", {"speed_mps": 3, "from_deg": -5})), "wind.from_deg"),
+    ("a wind the vehicle cannot make headway in", mutated(("wind", {"speed_mps": 9.5, "from_deg": 90})),
+     "wind.speed_mps"),
+    ("gusts that take the headway", {"scenario": "1", "wind": {"speed_mps": 7, "gust_mps": 3}}, "wind.gust_mps"),
+    ("PX4 in wind", mutated(("vehicle", {"autopilot": "px4"}), ("wind", {"speed_mps": 3})), "wind"),
 ]
 
 
