@@ -93,7 +93,8 @@ def build_search(req: CustomSearchRequest | PresetSearchRequest, settings: Setti
         # grid cell) do not refuse an incident that a sortie flying higher could search
         probe["uav"] = {"start": body["last_known"], "altitude_m": 100.0}
         spec = planning.build_custom(CustomPlanRequest.model_validate(probe), settings)
-        body["target"]["sigma_m"] = spec.request["target"]["sigma_m"]
+        planning.refuse_mixture(spec.problem, "a search of several sorties (POST /searches)")
+        body["target"] = spec.request["target"]  # sigma_m resolved, stored as a single drift always was
     return SearchSpec(req.name, body, spec.problem, spec.frame, last_seen)
 
 

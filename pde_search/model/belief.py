@@ -74,6 +74,9 @@ class Belief:
     """
 
     def __init__(self, problem: Problem):
+        if problem.scenarios:  # not one Gaussian: each scenario's belief is (Problem.scenario_problems)
+            raise ValueError("a mixture target has one belief per scenario: use problem.scenario_problems() "
+                             "(or pde_search.model.mixture.make_evaluator for J)")
         self.problem = problem
         nx, ny = problem.grid_shape
         c = problem.cell_m

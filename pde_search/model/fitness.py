@@ -64,8 +64,8 @@ def _population_fitness(n_threads, n, genes, dargs, t_start, dt, geom, p_d, mass
         for p in range(c * CHUNK, min((c + 1) * CHUNK, n_pop)):
             decode_looks_into(genes[p, :2 * n], dargs[0], dargs[1], dargs[2], dargs[3], dargs[4], dargs[5], dargs[6],
                               dargs[7], x, y, psi, cos_psi, sin_psi)
-            out[p] = looks_j_cs(x, y, psi, cos_psi, sin_psi, True, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy,
-                                fixed, ws)
+            out[p] = looks_j_cs(x, y, psi, cos_psi, sin_psi, np.bool_(True), t, geom, p_d, mass_x, cum_x, mass_y, cell,
+                                vx, vy, fixed, ws)
     return out
 
 
@@ -123,6 +123,9 @@ class FastEvaluator:
     """
 
     def __init__(self, problem: Problem, fixed: Looks | None = None):
+        if problem.scenarios:  # its sigma and velocity are only the mixture's reference
+            raise ValueError("a mixture target's J is the weighted sum over its scenarios: use "
+                             "pde_search.model.mixture.make_evaluator(problem), not FastEvaluator")
         self.problem = problem
         belief = Belief(problem)
         self.mass_x = belief.mass_x

@@ -22,6 +22,8 @@ MAX_GRID_SIDE_CELLS = 1_000_000
 #: Farthest the target may drift by the last look (m): beyond it the local frame (an azimuthal
 #: projection centred on the area) no longer places the target track on the Earth faithfully.
 MAX_DRIFT_M = 1_000_000.0
+#: Most hypotheses of a mixture target (each costs one J per candidate path, docs/model.md section 9).
+MAX_SCENARIOS = 64
 
 
 def _finite(name: str, value: float) -> float:
@@ -54,6 +56,25 @@ def outside_by(x: float, y: float, width_m: float, height_m: float) -> str | Non
 
 
 @dataclass(frozen=True)
+class Scenario:
+    """One hypothesis of a mixture target (docs/model.md, "Mixture of scenarios"): with probability
+    ``weight`` the person started from the problem's mu0 with a belief of standard deviation
+    ``sigma_m`` (m) and drifts at ``velocity_xy_mps`` (m/s, x east / y north)."""
+
+    weight: float
+    sigma_m: float
+    velocity_xy_mps: tuple[float, float]
+
+    def to_dict(self) -> dict:
+        return {"weight": float(self.weight), "sigma_m": float(self.sigma_m),
+                "velocity_xy_mps": [float(v) for v in self.velocity_xy_mps]}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Scenario":
+        return cls(d["weight"], d["sigma_m"], tuple(d["velocity_xy_mps"]))
+
+
+@dataclass(frozen=True)
 class Problem:
     """Everything the planner needs, in local units.
 
@@ -65,6 +86,12 @@ class Problem:
     altitude (m). rho_min_m / rho_max_m: step length limits per look (m);
     rho_max_m = max UAV speed * dt. max_turn_deg: optional limit on the heading change
     between consecutive steps (degrees), None for no limit.
+
+    scenarios: empty for the paper's single target (mu0, sigma_m, target velocity). Otherwise the
+    target is the mixture of these hypotheses (:class:`Scenario`, weights summing to 1, each with
+    its own sigma and velocity around the shared mu0; J = sum of w_k J_k, docs/model.md section 9),
+    and ``sigma_m`` / ``target_velocity_xy_mps`` are only the mixture's reference (:meth:`with_scenarios`:
+    the weighted-mean velocity, the weighted RMS sigma) that pattern seeds aim at and maps show.
     """
 
     width_m: float
@@ -82,8 +109,11 @@ class Problem:
     max_turn_deg: float | None = None
     camera: Camera = field(default_factory=Camera)
     t_start_s: float = 0.0
+    scenarios: tuple[Scenario, ...] = ()
 
     def __post_init__(self):
+        if not isinstance(self.scenarios, tuple):
+            object.__setattr__(self, "scenarios", tuple(self.scenarios))
         self.validate()
 
     # ------------------------------------------------------------------ checks
@@ -139,6 +169,38 @@ class Problem:
         from .belief import check_belief  # numpy: not for commands that only describe problems
 
         check_belief(self.width_m, self.height_m, self.mu0_xy, self.sigma_m)
+        if self.scenarios:
+            self._validate_scenarios(t0 + self.looks * self.dt_s, check_belief)
+
+    def _validate_scenarios(self, t_end: float, check_belief) -> None:
+        if len(self.scenarios) > MAX_SCENARIOS:
+            raise InvalidParameter("scenarios", f"at most {MAX_SCENARIOS} hypotheses, got {len(self.scenarios)}")
+        total = 0.0
+        for k, s in enumerate(self.scenarios):
+            name = f"scenarios[{k}]"
+            if not isinstance(s, Scenario):
+                raise InvalidParameter(name, f"must be a Scenario, got {type(s).__name__}")
+            w = _finite(f"{name}.weight", s.weight)
+            if w <= 0:
+                raise InvalidParameter(f"{name}.weight", f"must be positive, got {w}")
+            total += w
+            sigma = _finite(f"{name}.sigma_m", s.sigma_m)
+            if sigma <= 0:
+                raise InvalidParameter(f"{name}.sigma_m", f"must be positive, got {sigma}")
+            if len(s.velocity_xy_mps) != 2:
+                raise InvalidParameter(f"{name}.velocity_xy_mps", "must be a pair (x, y)")
+            vx, vy = (_finite(f"{name}.velocity_xy_mps[{i}]", v) for i, v in enumerate(s.velocity_xy_mps))
+            drift = math.hypot(vx, vy) * t_end
+            if drift > MAX_DRIFT_M:
+                raise InvalidParameter(f"{name}.velocity_xy_mps",
+                                       f"the target would drift {drift / 1000:.4g} km by the last look; at most "
+                                       f"{MAX_DRIFT_M / 1000:g} km")
+            try:
+                check_belief(self.width_m, self.height_m, self.mu0_xy, sigma)
+            except InvalidParameter as exc:
+                raise InvalidParameter(f"{name}.sigma_m", exc.reason) from None
+        if abs(total - 1.0) > 1e-9:
+            raise InvalidParameter("scenarios", f"the weights must sum to 1 (normalise them first), got {total!r}")
 
     # --------------------------------------------------------------- derived
     @property
@@ -165,14 +227,39 @@ class Problem:
     def with_(self, **changes) -> "Problem":
         return replace(self, **changes)
 
+    # ------------------------------------------------------------ mixture
+    def with_scenarios(self, scenarios) -> "Problem":
+        """This problem with the target a mixture of ``scenarios`` (weights summing to 1), its
+        reference target set to the mixture's weighted-mean velocity and weighted RMS sigma; no
+        scenarios: the single target as it is."""
+        sc = tuple(scenarios)
+        if not sc:
+            return replace(self, scenarios=())
+        total = math.fsum(float(s.weight) for s in sc)
+        vx = math.fsum(float(s.weight) * float(s.velocity_xy_mps[0]) for s in sc) / total
+        vy = math.fsum(float(s.weight) * float(s.velocity_xy_mps[1]) for s in sc) / total
+        sigma = math.sqrt(math.fsum(float(s.weight) * float(s.sigma_m) ** 2 for s in sc) / total)
+        return replace(self, sigma_m=sigma, target_velocity_xy_mps=(vx, vy), scenarios=sc)
+
+    def scenario_problems(self) -> tuple[tuple[float, "Problem"], ...]:
+        """(weight, problem of that hypothesis alone) per scenario; ((1, self),) for a single target."""
+        if not self.scenarios:
+            return ((1.0, self),)
+        return tuple((float(s.weight), replace(self, sigma_m=float(s.sigma_m), scenarios=(),
+                                               target_velocity_xy_mps=(float(s.velocity_xy_mps[0]),
+                                                                       float(s.velocity_xy_mps[1]))))
+                     for s in self.scenarios)
+
     # --------------------------------------------------------- (de)serialise
     def to_dict(self) -> dict:
         """The ``plan.problem`` member: exactly the contract keys, JSON-ready."""
-        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "camera"}
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("camera", "scenarios")}
         for k in ("start_xy", "mu0_xy", "target_velocity_xy_mps"):
             d[k] = [float(v) for v in d[k]]
         d["detection_probability_per_look"] = self.detection_probability
         d["camera"] = self.camera.to_dict()
+        if self.scenarios:  # a mixture target only: a single target's dict is the paper's
+            d["scenarios"] = [s.to_dict() for s in self.scenarios]
         return d
 
     @classmethod
@@ -180,7 +267,8 @@ class Problem:
         d = dict(d)
         d.pop("detection_probability_per_look", None)
         cam = d.pop("camera", None) or {}
+        scenarios = tuple(Scenario.from_dict(s) for s in d.pop("scenarios", None) or ())
         for k in ("start_xy", "mu0_xy", "target_velocity_xy_mps"):
             if k in d:
                 d[k] = tuple(d[k])
-        return cls(camera=Camera(**cam), **d)
+        return cls(camera=Camera(**cam), scenarios=scenarios, **d)

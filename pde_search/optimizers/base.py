@@ -19,6 +19,7 @@ from ..errors import InvalidParameter
 from ..flight.trajectory import FlightPlan
 from ..model.fitness import FastEvaluator
 from ..model.looks import Looks
+from ..model.mixture import make_evaluator
 from ..model.path import Path
 from ..model.problem import Problem
 from .encoding import Encoding, PolarEncoding
@@ -157,7 +158,7 @@ class Optimizer:
         """Score on the coarse grid from now on; the problem's own encoding waits for the switch."""
         fine = self.encoding
         coarse_problem = self.problem.with_(cell_m=self.coarse_cell_m)
-        coarse = self.make_encoding(coarse_problem, FastEvaluator(coarse_problem, fixed=fine.evaluator.fixed_looks))
+        coarse = self.make_encoding(coarse_problem, make_evaluator(coarse_problem, fixed=fine.evaluator.fixed_looks))
         if not (np.array_equal(coarse.lower, fine.lower) and np.array_equal(coarse.upper, fine.upper)):
             raise AssertionError("the coarse grid's genes differ from the problem's")  # the cell never shapes genes
         self._fine_encoding = fine

@@ -19,6 +19,7 @@ import numpy as np
 from ..flight.trajectory import FlightPlan
 from ..model.fitness import FastEvaluator
 from ..model.looks import Looks, path_looks
+from ..model.mixture import make_evaluator
 from ..model.path import Path, gene_bounds, uniform_genes
 from ..model.problem import Problem
 
@@ -65,7 +66,7 @@ class PolarEncoding(Encoding):
 
     def __init__(self, problem: Problem, evaluator: FastEvaluator | None = None):
         self.problem = problem
-        self.evaluator = evaluator if evaluator is not None else FastEvaluator(problem)
+        self.evaluator = evaluator if evaluator is not None else make_evaluator(problem)
         self.lower, self.upper = gene_bounds(problem)
 
     def random(self, rng: np.random.Generator, n: int) -> np.ndarray:

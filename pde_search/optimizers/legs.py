@@ -44,6 +44,7 @@ from ..flight.trajectory import FlightPlan, Leg, YawCommand
 from ..flight.vehicle import ArduCopter, Vehicle
 from ..geo import compass_deg
 from ..model.fitness import CHUNK, FastEvaluator, chunks_one_at_a_time
+from ..model.mixture import MixtureEvaluator, make_evaluator
 from ..model.problem import Problem
 from ..model.sweep import looks_j, new_workspace, run_capacity
 from .encoding import Decoded, Encoding
@@ -117,7 +118,7 @@ def decode_route(genes, k_legs, dec, wx, wy, speed, hold, yaw_mode, yaw_arg, yaw
     return n
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _fly(ap, wx, wy, speed, hold, yaw_mode, yaw_arg, yaw_rate, psi0, params, t, ox, oy, opsi, ospd, reached):
     if ap == ARDUPILOT:
         return _ac.fly(wx, wy, speed, hold, yaw_mode, yaw_arg, yaw_rate, psi0, params, t, ox, oy, opsi, ospd,
@@ -262,6 +263,41 @@ def _population_flown_j(n_threads, genes, k_legs, dec, ap, params, n_looks, dt, 
     return out
 
 
+@nb.njit(cache=True, parallel=True)
+def _population_flown_j_mix(n_threads, genes, k_legs, dec, ap, params, n_looks, dt, t_start, geom, p_d, weights,
+                            mass_x, cum_x, mass_y, cell, vx, vy, fixed, run_cap, out):
+    """A mixture target's J = sum_s w_s J_s(A + the flown looks of each gene row) into ``out``: each route
+    is flown once and its looks scored against every scenario s (mass_x[s], cum_x[s], mass_y[s], vx[s],
+    vy[s], fixed[s]: a typed List), in scenario order, on the thread's one workspace (as
+    :func:`_population_flown_j` otherwise)."""
+    n_pop = genes.shape[0]
+    nx = mass_x.shape[1]
+    ny = mass_y.shape[1]
+    n_sc = weights.shape[0]
+    m = n_looks + 1
+    t = photo_times(n_looks, dt, dec[10])
+    budget = n_looks * dt
+    cap = 2 * k_legs
+    workspaces = [new_workspace(n_looks, nx, ny, run_cap) for _ in range(n_threads)]
+    scratch = route_scratch(n_threads, cap, m)
+    ts = np.empty((n_threads, m))
+    n_chunks = (n_pop + CHUNK - 1) // CHUNK
+    for c in nb.prange(n_chunks):
+        tid = nb.get_thread_id()
+        wx, wy, speed, hold, yaw_arg, yaw_rate, reached, _, yaw_mode, ox, oy, opsi, ospd = thread_route(scratch, tid)
+        tl = ts[tid]
+        for p in range(c * CHUNK, min((c + 1) * CHUNK, n_pop)):
+            n, dur = flown_route(genes[p], k_legs, dec, ap, params, budget, t, wx, wy, speed, hold, yaw_mode,
+                                 yaw_arg, yaw_rate, ox, oy, opsi, ospd, reached)
+            total = 0.0
+            for s in range(n_sc):
+                total += weights[s] * flown_looks_j(n, dur, t, n_looks, t_start, ox, oy, opsi, tl, geom, p_d,
+                                                    mass_x[s], cum_x[s], mass_y[s], cell, vx[s], vy[s], fixed[s],
+                                                    workspaces[tid])
+            out[p] = total
+    return out
+
+
 def default_legs(problem: Problem, vehicle: Vehicle) -> int:
     """Legs K for a sortie: about one per three footprint widths flown in the time budget,
     in [6, 40]."""
@@ -304,7 +340,7 @@ class LegEncoding(Encoding):
                  hover_max_s: float | None = None, evaluator: FastEvaluator | None = None, vehicle_index: int = 0):
         self.problem = problem
         self.vehicle = vehicle if vehicle is not None else ArduCopter()
-        self.evaluator = evaluator if evaluator is not None else FastEvaluator(problem)
+        self.evaluator = evaluator if evaluator is not None else make_evaluator(problem)
         self.vehicle_index = int(vehicle_index)
         self.k_legs = int(legs) if legs is not None else default_legs(problem, self.vehicle)
         budget = problem.looks * problem.dt_s
@@ -330,7 +366,7 @@ class LegEncoding(Encoding):
         fp = problem.footprint
         self.geom = np.ascontiguousarray(np.tile([fp.r1, fp.delta1, fp.r2, fp.delta2], (n, 1)))
         self.p_d = np.full(n, float(problem.detection_probability))
-        self.run_cap = run_capacity(n, max(fp.r1, fp.r2), float(problem.cell_m), len(self.evaluator.mass_y))
+        self.run_cap = run_capacity(n, max(fp.r1, fp.r2), float(problem.cell_m), problem.grid_shape[1])
 
     def random(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """Uniform genes (so about half of a random individual's legs hover)."""
@@ -339,7 +375,16 @@ class LegEncoding(Encoding):
     def population_fitness(self, genes: np.ndarray) -> np.ndarray:
         genes = np.ascontiguousarray(genes, dtype=np.float64)
         out = np.empty(genes.shape[0])
-        if genes.shape[0]:
+        if genes.shape[0] and isinstance(self.evaluator, MixtureEvaluator):  # fly once, score every scenario
+            ev = self.evaluator
+            weights, mass_x, cum_x, mass_y, vx, vy, fixed = ev.stacked()
+            with chunks_one_at_a_time():
+                _population_flown_j_mix(nb.get_num_threads(), genes, self.k_legs, self.dec, self.autopilot,
+                                        self.params, self.problem.looks, float(self.problem.dt_s),
+                                        float(self.problem.t_start_s), self.geom, self.p_d, weights, mass_x, cum_x,
+                                        mass_y, ev.cell, vx, vy, fixed, self.run_cap, out)
+            ev.evaluations += genes.shape[0]
+        elif genes.shape[0]:
             ev = self.evaluator
             with chunks_one_at_a_time():
                 _population_flown_j(nb.get_num_threads(), genes, self.k_legs, self.dec, self.autopilot, self.params,
