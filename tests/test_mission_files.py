@@ -244,7 +244,7 @@ def test_render_errors_name_the_field(doc):
         with pytest.raises(InvalidParameter) as e:
             render(doc, **kwargs)
         assert e.value.field == field
-    assert set(MEDIA_TYPES) == {"plan", "waypoints", "gpx", "kml"}
+    assert set(MEDIA_TYPES) == {"plan", "waypoints", "gpx", "kml", "wpml", "litchi", "caltopo"}
 
 
 def test_no_nan_leaks_into_json(doc):

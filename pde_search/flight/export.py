@@ -21,6 +21,9 @@
 - ``kml``: KML 2.2: the route as a LineString (altitude relative to ground), the
   predicted flown track, a Point per waypoint, the camera footprints of the looks and
   the search area as polygons, the last known position.
+- ``wpml``: DJI WPML mission, a KMZ (bytes) for DJI Pilot 2 (:mod:`pde_search.flight.wpml`);
+  ``litchi``: Litchi mission CSV (:mod:`pde_search.flight.litchi`); ``caltopo``: the sortie as
+  a GeoJSON for CalTopo / SARTopo (:mod:`pde_search.caltopo`). docs/drones.md.
 
 Both mission files use the frame numbers ground stations write in their files:
 MAV_FRAME_GLOBAL_RELATIVE_ALT (3) for the items that the MAVLink upload sends in
@@ -49,18 +52,25 @@ from .mission import (
     mission_spec,
 )
 
-#: options that shape the mission files (see :func:`render`)
-MISSION_OPTIONS = ("rtl", "takeoff", "fence_margin_m")
+#: options that shape the mission files (see :func:`render`); drone: the DJI model (wpml);
+#: segments: a CalTopo map's segments to score (caltopo); looks: flown looks (caltopo)
+MISSION_OPTIONS = ("rtl", "takeoff", "fence_margin_m", "drone", "segments", "looks")
 
-FORMATS = ("plan", "waypoints", "gpx", "kml")
+FORMATS = ("plan", "waypoints", "gpx", "kml", "wpml", "litchi", "caltopo")
 MEDIA_TYPES = {
     "plan": "application/json",
     "waypoints": "text/plain; charset=utf-8",
     "gpx": "application/gpx+xml",
     "kml": "application/vnd.google-earth.kml+xml",
+    "wpml": "application/vnd.google-earth.kmz",
+    "litchi": "text/csv; charset=utf-8",
+    "caltopo": "application/geo+json",
 }
 #: file name suffix of each format
-EXTENSIONS = {"plan": ".plan", "waypoints": ".waypoints", "gpx": ".gpx", "kml": ".kml"}
+EXTENSIONS = {"plan": ".plan", "waypoints": ".waypoints", "gpx": ".gpx", "kml": ".kml", "wpml": ".kmz",
+              "litchi": ".litchi.csv", "caltopo": ".caltopo.json"}
+#: the formats whose content is bytes (a zip), not text
+BINARY_FORMATS = ("wpml",)
 
 #: wire frame (MISSION_ITEM_INT) -> frame number written in ground-station files
 FILE_FRAME = {MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: 3, MAV_FRAME_GLOBAL_INT: 0}
@@ -326,15 +336,38 @@ def render_kml(doc: dict, autopilot: str = "px4", **options) -> str:
     return ET.tostring(kml, encoding="unicode", xml_declaration=True) + "\n"
 
 
-_RENDERERS = {"plan": render_qgc_plan, "waypoints": render_waypoints, "gpx": render_gpx, "kml": render_kml}
+def render_wpml(doc: dict, autopilot: str = "px4", **options) -> bytes:
+    from .wpml import DEFAULT_DRONE, render_kmz
+
+    return render_kmz(doc, options.get("drone") or DEFAULT_DRONE, rtl=options.get("rtl", True))
 
 
-def render(doc: dict, fmt: str, *, autopilot: str = "px4", **mission_options) -> tuple[str, str]:
-    """(content, media_type) of the plan ``doc`` in ``fmt`` (plan | waypoints | gpx | kml).
+def render_litchi_csv(doc: dict, autopilot: str = "px4", **options) -> str:
+    from .litchi import render_litchi
+
+    return render_litchi(doc)
+
+
+def render_caltopo_json(doc: dict, autopilot: str = "px4", **options) -> str:
+    from ..caltopo import render_caltopo
+
+    return render_caltopo(doc, segments=options.get("segments"), looks=options.get("looks"))
+
+
+_RENDERERS = {"plan": render_qgc_plan, "waypoints": render_waypoints, "gpx": render_gpx, "kml": render_kml,
+              "wpml": render_wpml, "litchi": render_litchi_csv, "caltopo": render_caltopo_json}
+
+
+def render(doc: dict, fmt: str, *, autopilot: str = "px4", **mission_options) -> tuple[str | bytes, str]:
+    """(content, media_type) of the plan ``doc`` in ``fmt`` (plan | waypoints | gpx | kml | wpml |
+    litchi | caltopo); content is bytes for wpml (a KMZ), text otherwise.
 
     mission_options: ``rtl`` and ``takeoff`` (see :func:`pde_search.flight.mission.build_mission`)
-    shape the two mission files; ``fence_margin_m`` the .plan's geofence. Speeds, holds and
-    yaw come from the plan itself: what the plan's flown numbers were predicted for.
+    shape the two mission files (``rtl`` also the WPML finish action); ``fence_margin_m`` the
+    .plan's geofence; ``drone`` the DJI model of the WPML file (:data:`pde_search.flight.wpml.DRONES`);
+    ``segments`` (a CalTopo map's, :func:`pde_search.caltopo.read_caltopo`) and ``looks`` (flown
+    looks) the CalTopo sortie file. Speeds, holds and yaw come from the plan itself: what the
+    plan's flown numbers were predicted for.
     """
     if fmt not in _RENDERERS:
         raise InvalidParameter("format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}")
