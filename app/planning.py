@@ -21,12 +21,16 @@ from pde_search.errors import InvalidParameter
 from pde_search.flight.flown import takeoff_to_first_leg_s
 from pde_search.flight.mission import DEFAULT_MAX_SPEED_MPS
 from pde_search.flight.vehicle import ArduCopter, Vehicle, vehicle_from_spec, vehicle_to_spec
+from pde_search.flight.wind import with_wind
 from pde_search.geo import LocalFrame, check_one_side_of_the_antimeridian
 from pde_search.presets import get_preset
+from pde_search.model.belief import check_belief
+from pde_search.model.mixture import (Hypothesis, diffused_sigma, expand_target, normalised_weights,
+                                      reference_time_s, scenarios_of)
 from pde_search.model.problem import MAX_START_S, Problem, outside_by
 
 from .request_errors import RequestInvalid, error
-from .schemas import CustomPlanRequest, PresetPlanRequest
+from .schemas import CustomPlanRequest, PresetPlanRequest, Target
 
 if TYPE_CHECKING:  # the service's settings; the CLI passes Budgets (pydantic-settings not imported)
     from .settings import Settings
@@ -122,6 +126,28 @@ def build_vehicle(spec, uav_speed_mps: float, speed_field: tuple, algorithm: str
     return vehicle
 
 
+#: vehicle fields that are the flight's conditions: a request sets them with its ``wind``
+WIND_FIELDS = ("wind_speed_mps", "wind_from_deg", "gust_mps")
+
+
+def apply_wind(vehicle: Vehicle, req, problem: Problem) -> Vehicle:
+    """The vehicle flying in the request's ``wind`` (pde_search.flight.wind): a 422 naming wind.speed_mps
+    (or wind.gust_mps) for a wind it cannot make headway against at the UAV's minimum speed (at least
+    1 m/s), naming wind for a PX4 vehicle in wind (its model is calm-air only)."""
+    wind = req.wind
+    for name in WIND_FIELDS:
+        if name in req.vehicle.params:
+            raise RequestInvalid([error(("body", "vehicle", "params", name), "the wind is the request's wind "
+                                        "(speed_mps, from_deg, gust_mps), not a vehicle parameter",
+                                        "invalid_parameter")])
+    try:
+        return with_wind(vehicle, wind.speed_mps, wind.from_deg, wind.gust_mps,
+                         min_ground_speed_mps=problem.rho_min_m / problem.dt_s)
+    except InvalidParameter as exc:
+        raise RequestInvalid([error(("body",) + tuple(exc.field.split(".")), exc.reason, "invalid_parameter")]) \
+            from None
+
+
 def request_path(field: str, table: dict[str, tuple], bbox: bool = False) -> tuple:
     field = _INDEX.sub("", field)
     if bbox and field in ("width_m", "height_m"):
@@ -194,10 +220,12 @@ def check_budget(problem: Problem, population: int, iterations: int, settings: S
     the footprint's extent across the rows / cell per look (``runs_per_look``), not to its cells.
     """
     rows = runs_per_look(problem)
-    per_iteration = problem.looks * population * rows
+    k = max(len(problem.scenarios), 1)  # a mixture target: one J per scenario
+    per_iteration = problem.looks * population * rows * k
     total = per_iteration * (iterations + 1)
-    what = (f"looks {problem.looks} x population {population} x (iterations {iterations} + 1) x runs per look "
-            f"{rows:.1f} = {total:.3g}")
+    per = f"runs per look {rows:.1f}" + (f" x scenarios {k}" if k > 1 else "")
+    what = (f"looks {problem.looks} x population {population} x (iterations {iterations} + 1) x {per} = "
+            f"{total:.3g}")
     if total > settings.compute_budget:
         raise RequestInvalid([error(
             ("body", "optimizer"),
@@ -207,8 +235,8 @@ def check_budget(problem: Problem, population: int, iterations: int, settings: S
     if per_iteration > settings.iteration_budget:
         raise RequestInvalid([error(
             ("body", "optimizer", "population"),
-            f"compute budget of one iteration exceeded: looks {problem.looks} x population {population} x runs "
-            f"per look {rows:.1f} = {per_iteration:.3g} > {settings.iteration_budget:.3g} "
+            f"compute budget of one iteration exceeded: looks {problem.looks} x population {population} x "
+            f"{per} = {per_iteration:.3g} > {settings.iteration_budget:.3g} "
             "(PDE_ITERATION_BUDGET); use a smaller population, fewer looks or a coarser grid.cell_m",
             "budget_exceeded")])
 
@@ -232,12 +260,13 @@ def check_geometry(problem: Problem, frame: LocalFrame) -> None:
     """Refuse areas whose plan files would cross the antimeridian (see docs/service.md)."""
     t_end = problem.t_start_s + problem.looks * problem.dt_s
     t = [t_end * i / 64 for i in range(65)]
-    (vx, vy), (mx, my) = problem.target_velocity_xy_mps, problem.mu0_xy
-    try:
-        check_one_side_of_the_antimeridian(frame, problem.width_m, problem.height_m, problem.footprint.r2,
-                                           ([mx + vx * ti for ti in t], [my + vy * ti for ti in t]))
-    except InvalidParameter as exc:
-        raise core_error(exc, CUSTOM_FIELDS) from None
+    for _, one in problem.scenario_problems():  # a mixture: every scenario's track
+        (vx, vy), (mx, my) = one.target_velocity_xy_mps, one.mu0_xy
+        try:
+            check_one_side_of_the_antimeridian(frame, problem.width_m, problem.height_m, problem.footprint.r2,
+                                               ([mx + vx * ti for ti in t], [my + vy * ti for ti in t]))
+        except InvalidParameter as exc:
+            raise core_error(exc, CUSTOM_FIELDS) from None
 
 
 def _seed(seed: int | None) -> int:
@@ -334,6 +363,108 @@ def _local(frame: LocalFrame, p, w: float, h: float) -> tuple[float, float]:
     return x, y
 
 
+# ------------------------------------------------------------------ the target: one drift or a mixture
+#: the target's shorthand fields, which explicit scenarios replace
+SHORTHANDS = ("speed_mps", "course_deg", "course_spread_deg", "course_count", "speed_count", "stationary_fraction")
+#: shorthand fields written into a stored request only when they say something (a single drift is stored as before)
+_QUIET = {"course_spread_deg": None, "course_count": None, "speed_count": None, "stationary_fraction": 0.0,
+          "diffusion_m2ps": 0.0, "scenarios": None}
+
+
+def target_hypotheses(target: Target, sigma_m: float) -> list[Hypothesis]:
+    """The target's hypotheses (weights summing to 1): its explicit ``scenarios`` or the expansion of the
+    shorthands (:func:`pde_search.model.mixture.expand_target`); 422 naming the field."""
+    loc = ("body", "target")
+    if target.scenarios is None:
+        try:
+            return expand_target(target.speed_mps, target.course_deg, sigma_m,
+                                 course_spread_deg=target.course_spread_deg, course_count=target.course_count,
+                                 speed_count=target.speed_count, stationary_fraction=target.stationary_fraction)
+        except InvalidParameter as exc:
+            where = loc if exc.field == "scenarios" else loc + (exc.field,)
+            raise RequestInvalid([error(where, exc.reason, "invalid_parameter", getattr(target, exc.field, None))]) \
+                from None
+    given = [f for f in SHORTHANDS if f in target.model_fields_set]
+    errs = [error(loc + (f,), "give either target.scenarios or the shorthands (speed_mps, course_deg, "
+                              "course_spread_deg, course_count, speed_count, stationary_fraction), not both",
+                  "scenarios_and_shorthands") for f in given]
+    for k, sc in enumerate(target.scenarios):
+        if sc.speed_mps > 0 and sc.course_deg is None:
+            errs.append(error(loc + ("scenarios", k, "course_deg"), "required when speed_mps > 0: a scenario is one "
+                              "course (several courses are several scenarios, or the course_deg shorthands)",
+                              "missing"))
+    if errs:
+        raise RequestInvalid(errs)
+    weights = normalised_weights([sc.weight for sc in target.scenarios])
+    return [Hypothesis(wk, sc.speed_mps, sc.course_deg if sc.course_deg is not None else 0.0,
+                       sc.sigma_m if sc.sigma_m is not None else sigma_m)
+            for wk, sc in zip(weights, target.scenarios)]
+
+
+def _sigma_loc(target: Target, k: int) -> tuple:
+    if target.scenarios is not None and target.scenarios[k].sigma_m is not None:
+        return ("body", "target", "scenarios", k, "sigma_m")
+    return ("body", "target", "sigma_m")
+
+
+def with_target(problem: Problem, target: Target, hyps: list[Hypothesis]) -> Problem:
+    """``problem`` (its mission start final) with the request's target: a single drift as it is (sigma grown by
+    ``diffusion_m2ps`` to the mean look time), two or more hypotheses as its scenarios; 422 naming the field."""
+    d = float(target.diffusion_m2ps)
+    t_ref = reference_time_s(problem)
+    for k, hy in enumerate(hyps):  # each sigma as given (the placeholder problem checked only one)
+        try:
+            check_belief(problem.width_m, problem.height_m, problem.mu0_xy, hy.sigma_m)
+        except InvalidParameter as exc:
+            raise RequestInvalid([error(_sigma_loc(target, k), exc.reason, "invalid_parameter", hy.sigma_m)]) from None
+    try:
+        if len(hyps) == 1:
+            return problem if d == 0 else problem.with_(sigma_m=diffused_sigma(hyps[0].sigma_m, d, t_ref))
+        return problem.with_scenarios(scenarios_of(hyps, d, t_ref))
+    except InvalidParameter as exc:  # what diffusion grew too wide, or a scenario's drift too far
+        if "sigma_m" in exc.field:
+            where = ("body", "target", "diffusion_m2ps")
+            reason = f"grows sigma to the mean look time {t_ref:g} s after last seen: {exc.reason}"
+        else:
+            k = int(exc.field.split("[")[1].split("]")[0]) if "[" in exc.field else 0
+            explicit = target.scenarios is not None
+            where = ("body", "target") + (("scenarios", k, "speed_mps") if explicit else ("speed_mps",))
+            reason = exc.reason
+        raise RequestInvalid([error(where, reason, "invalid_parameter")]) from None
+
+
+def normalised_target(target: Target, sigma_m: float, hyps: list[Hypothesis]) -> dict:
+    """The stored request's target: every default written out (sigma_m, the hypothesis counts, explicit
+    scenarios' sigma and normalised weights); a single drift without diffusion is stored as it always was."""
+    out = target.model_dump(mode="json")
+    out["sigma_m"] = sigma_m
+    if target.scenarios is not None:
+        for key in SHORTHANDS:
+            out.pop(key, None)
+        out["scenarios"] = [{"weight": hy.weight, "speed_mps": hy.speed_mps, "course_deg": hy.course_deg,
+                             "sigma_m": hy.sigma_m} for hy in hyps]
+        return out
+    moving = max(hy.speed_mps for hy in hyps) > 0
+    if moving and (target.course_deg is None or target.course_spread_deg is not None):
+        out["course_count"] = len({round(hy.course_deg, 9) for hy in hyps if hy.speed_mps > 0})
+    if isinstance(target.speed_mps, list):
+        out["speed_count"] = len({hy.speed_mps for hy in hyps if hy.speed_mps > 0})
+    if out["course_deg"] is None and not moving:
+        out["course_deg"] = 0.0  # a stationary target, stored as before
+    for key, quiet in _QUIET.items():
+        if out.get(key) == quiet and len(hyps) == 1:
+            out.pop(key)
+    return out
+
+
+def refuse_mixture(problem: Problem, what: str) -> None:
+    """422 on ``target`` for a mixture target where only a single drift is planned yet."""
+    if len(problem.scenarios) > 1:
+        raise RequestInvalid([error(("body", "target"), f"{what} plans for one known drift for now: give "
+                                    "speed_mps with course_deg (a mixture of scenarios is planned for a single "
+                                    "vehicle's plan, POST /plans)", "mixture_unsupported")])
+
+
 def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpec:
     errs = _area_errors(req.search_area)
     try:
@@ -359,15 +490,14 @@ def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpe
         if errs:
             raise RequestInvalid(errs)
         sigma = req.target.sigma_m if req.target.sigma_m is not None else 0.25 * min(w, h)
-        course = math.radians(req.target.course_deg)
-        speed = req.target.speed_mps
+        hyps = target_hypotheses(req.target, sigma)  # one, or a mixture's (docs/model.md section 9)
         cam = req.camera
         problem = Problem(
             width_m=w, height_m=h,
             start_xy=_local(frame, req.uav.start, w, h),
             mu0_xy=_local(frame, req.last_known, w, h),
-            sigma_m=sigma,
-            target_velocity_xy_mps=(speed * math.sin(course), speed * math.cos(course)),  # compass -> (east, north)
+            sigma_m=hyps[0].sigma_m if len(hyps) == 1 else min(hy.sigma_m for hy in hyps),  # a mixture: see below
+            target_velocity_xy_mps=hyps[0].velocity_xy_mps() if len(hyps) == 1 else (0.0, 0.0),  # compass -> (x, y)
             looks=req.looks,
             altitude_m=req.uav.altitude_m,
             rho_max_m=req.uav.max_speed_mps * req.dt_s,
@@ -383,7 +513,9 @@ def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpe
         raise core_error(exc, CUSTOM_FIELDS, bbox) from None
     opt = req.optimizer
     vehicle = build_vehicle(req.vehicle, req.uav.max_speed_mps, ("uav", "max_speed_mps"), opt.algorithm)
+    vehicle = apply_wind(vehicle, req, problem)
     problem = with_climb(problem, req.last_seen, vehicle)
+    problem = with_target(problem, req.target, hyps)  # the scenarios, sigma grown by diffusion
     population, iterations = effective_budget(opt.algorithm, opt.population, opt.iterations)
     check_sensor(problem)
     check_budget(problem, population, iterations, settings)
@@ -391,7 +523,7 @@ def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpe
     options = optimizer_options(opt, problem)
     seed = _seed(opt.seed)
     normalised = req.model_dump(mode="json")
-    normalised["target"]["sigma_m"] = sigma
+    normalised["target"] = normalised_target(req.target, sigma, hyps)
     normalised["takeoff"] = takeoff
     normalised["optimizer"]["seed"] = seed
     return JobSpec(req.name, normalised, problem, frame, opt.algorithm, opt.population, iterations, seed, vehicle,
@@ -410,6 +542,7 @@ def build_preset(req: PresetPlanRequest, settings: Settings | Budgets) -> JobSpe
         raise core_error(exc, PRESET_FIELDS) from None
     opt = req.optimizer
     vehicle = build_vehicle(req.vehicle, preset.uav_speed_mps, ("scenario",), opt.algorithm)
+    vehicle = apply_wind(vehicle, req, problem)
     problem = with_climb(problem, req.last_seen, vehicle)
     population, iterations = effective_budget(opt.algorithm, opt.population, opt.iterations)
     check_budget(problem, population, iterations, settings)
@@ -430,6 +563,10 @@ def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Settings | B
     if getattr(req, "fleet", None) is not None:  # several vehicles (issue 12)
         from .fleet_planning import with_fleet
 
+        refuse_mixture(job.problem, "a fleet (fleet)")
+        if req.wind.speed_mps > 0 or req.wind.gust_mps > 0:  # the fleet's vehicles are built from its own specs
+            raise RequestInvalid([error(("body", "wind"), "a fleet is planned in calm air only (for now): plan "
+                                        "without wind, or each vehicle on its own", "invalid_parameter")])
         job = with_fleet(job, req, settings)
     else:
         job.request.pop("fleet", None)  # a one-vehicle request is stored as before

@@ -6,12 +6,14 @@ NaN and infinities. Defaults are the paper's (field experiment, SPEC section 7).
 """
 from __future__ import annotations
 
+import math
 from datetime import datetime
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, PlainValidator, Tag, WithJsonSchema
+from pydantic_core import PydanticCustomError
 
-from pde_search.model.problem import MAX_LOOKS
+from pde_search.model.problem import MAX_LOOKS, MAX_SCENARIOS
 from pde_search.presets import PRESETS
 
 from .tags import CUSTOM_TAG, PRESET_TAG  # the two request shapes' tags (app.request_errors strips them)
@@ -45,13 +47,84 @@ class SearchArea(RequestModel):
                                      description="[min_lon, min_lat, max_lon, max_lat], degrees")
 
 
+MAX_TARGET_SPEED_MPS = 100.0
+SPEED_DOC = ("the person's drift speed (m/s, [0, 100]): a number, or a range [lo, hi] with lo < hi, split into "
+             "speed_count equal shares, one scenario at the centre of each (docs/model.md section 9)")
+
+
+def _target_speed(v: Any) -> float | list[float]:
+    """target.speed_mps: a number in [0, 100] m/s or an increasing range [lo, hi] of two such numbers (strict JSON
+    types: no strings, no booleans)."""
+    def number(x: Any) -> float:
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise PydanticCustomError("speed_type", "must be a speed in m/s (a number) or a range [lo, hi] of two "
+                                                    "numbers")
+        if not 0.0 <= x <= MAX_TARGET_SPEED_MPS:
+            raise PydanticCustomError("speed_range", f"speeds must be in [0, {MAX_TARGET_SPEED_MPS:g}] m/s, got {{x}}",
+                                      {"x": x})
+        return float(x)
+
+    if isinstance(v, (list, tuple)):
+        if len(v) != 2:
+            raise PydanticCustomError("speed_range", "a speed range is [lo, hi]: two numbers, got {n}", {"n": len(v)})
+        lo, hi = number(v[0]), number(v[1])
+        if not lo < hi:
+            raise PydanticCustomError("speed_range", "a speed range [lo, hi] must be increasing (lo < hi), got "
+                                                     "[{lo}, {hi}]", {"lo": lo, "hi": hi})
+        return [lo, hi]
+    return number(v)
+
+
+TargetSpeed = Annotated[Any, PlainValidator(_target_speed), WithJsonSchema({
+    "anyOf": [{"type": "number", "minimum": 0, "maximum": MAX_TARGET_SPEED_MPS},
+              {"type": "array", "items": {"type": "number", "minimum": 0, "maximum": MAX_TARGET_SPEED_MPS},
+               "minItems": 2, "maxItems": 2}],
+    "description": SPEED_DOC, "default": 0.0})]
+
+
+class ScenarioSpec(RequestModel):
+    """One hypothesis of where the person went: the belief around the last known position drifting at this
+    speed and course, with this probability."""
+
+    weight: float = Field(gt=0, le=1e6, description="relative probability of the scenario (> 0); the weights are "
+                          "normalised to sum 1 (e.g. 50, 30, 20 or 0.5, 0.3, 0.2)")
+    speed_mps: float = Field(0.0, ge=0, le=MAX_TARGET_SPEED_MPS, description="drift speed (m/s)")
+    course_deg: float | None = Field(None, ge=-360, le=360, description="compass course (degrees clockwise from "
+                                     "north); required when speed_mps > 0")
+    sigma_m: float | None = Field(None, gt=0, le=1e7, description="belief standard deviation when last seen (m); "
+                                  "default target.sigma_m")
+
+
 class Target(RequestModel):
-    speed_mps: float = Field(0.0, ge=0, le=100, description="target drift speed (m/s)")
-    course_deg: float = Field(0.0, ge=-360, le=360, description="compass course, degrees clockwise from north")
-    sigma_m: float | None = Field(None, gt=0, le=1e7, description="belief standard deviation (m); "
+    """The missing person: one known drift (speed_mps + course_deg), the shorthands of what a search manager
+    knows (an unknown course, a fan of courses, a speed range, a stationary share), or explicit weighted
+    scenarios; each hypothesis is a Gaussian belief around the last known position drifting at its own
+    velocity, and J is exact for the mixture (docs/model.md section 9)."""
+
+    speed_mps: TargetSpeed = 0.0
+    course_deg: float | None = Field(None, ge=-360, le=360, description="compass course, degrees clockwise from "
+                                     "north. Omitted with a moving target: the course is unknown, course_count "
+                                     "(default 8) courses round the compass, equally likely")
+    course_spread_deg: float | None = Field(None, gt=0, le=360, description="a fan of courses (degrees, full "
+                                            "width) centred on course_deg: course_count hypotheses at the centres of "
+                                            "equal sectors; 360 is the full circle (an unknown course)")
+    course_count: int | None = Field(None, ge=1, le=36, description="course hypotheses of an unknown course or a "
+                                     "fan; default 8 for the full circle, one per 45 degrees (at least 3) for a fan")
+    speed_count: int | None = Field(None, ge=1, le=16, description="speed hypotheses of a speed range; default 3")
+    stationary_fraction: float = Field(0.0, ge=0, lt=1, description="share of the probability on the person "
+                                       "staying put (a scenario with speed 0); the moving scenarios share the rest "
+                                       "equally")
+    diffusion_m2ps: float = Field(0.0, ge=0, le=1e4, description="random-walk growth of the belief (m^2/s): each "
+                                  "scenario's sigma grows as sqrt(sigma_m^2 + 2 D t), t the time since last seen, and "
+                                  "is held during the sortie at its value at the mean look time")
+    sigma_m: float | None = Field(None, gt=0, le=1e7, description="belief standard deviation when last seen (m); "
                                   "default 25% of the area's shorter side")
     area_m2: float = Field(0.25, gt=0, le=1e4, description="target area seen from above (m^2); not larger than "
                            "the camera footprint")
+    scenarios: list[ScenarioSpec] | None = Field(
+        None, min_length=1, max_length=MAX_SCENARIOS,
+        description="explicit weighted scenarios (SAROPS style) instead of speed_mps / course_deg and their "
+                    "shorthands; sigma_m and diffusion_m2ps apply to each")
 
 
 class UAV(RequestModel):
@@ -103,6 +176,21 @@ class VehicleSpec(RequestModel):
                     "{\"MPC_XY_VEL_MAX\": 12} for PX4); an unknown name is an error")
 
 
+class Wind(RequestModel):
+    """The wind at the flight altitude (pde_search.flight.wind): steady, the same at every height."""
+
+    speed_mps: float = Field(0.0, ge=0, le=50, description="wind speed at the flight altitude (m/s); 0 = calm "
+                             "(the default)")
+    from_deg: float = Field(0.0, ge=0, lt=360, description="compass direction the wind blows FROM (degrees "
+                            "clockwise from north, [0, 360): 90 = from the east)")
+    gust_mps: float = Field(0.0, ge=0, le=50, description="gusts above speed_mps (m/s): a margin in the check that "
+                            "the vehicle can make headway into the wind, not in the predicted path")
+
+
+WIND_DOC = ("the wind the plan is made for (ArduCopter; PX4 plans are calm-air only): the flight model flies every "
+            "leg at the ground speed the airframe holds in it; a wind it cannot make headway against is a 422")
+
+
 class Grid(RequestModel):
     cell_m: float = Field(1.0, gt=0, le=1000, description="belief grid cell side (m)")
 
@@ -133,6 +221,7 @@ class CustomPlanRequest(RequestModel):
                        "dt_s from the start of the first leg, N at most (the sortie's time budget N dt_s)")
     dt_s: float = Field(1.0, ge=0.05, le=3600, description="time between looks (s): the camera's interval")
     vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
+    wind: Wind = Field(default_factory=Wind, description=WIND_DOC)
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
     grid: Grid = Field(default_factory=Grid)
     fleet: dict[str, Any] | None = Field(None, description=FLEET_DOC)
@@ -155,6 +244,7 @@ class PresetPlanRequest(RequestModel):
     last_seen: float | str | None = Field(None, description=LAST_SEEN_DOC)
     takeoff: str | None = Field(None, max_length=64, description=TAKEOFF_DOC)
     vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
+    wind: Wind = Field(default_factory=Wind, description=WIND_DOC)
     optimizer: OptimizerSpec = Field(default_factory=OptimizerSpec)
     grid: Grid = Field(default_factory=Grid)
     fleet: dict[str, Any] | None = Field(None, description=FLEET_DOC)
@@ -201,6 +291,18 @@ class MissionView(BaseModel):
                                                     "last seen")
 
 
+class ScenarioResult(BaseModel):
+    index: int = Field(description="the scenario's place in the plan's scenarios (problem.scenarios)")
+    weight: float = Field(description="probability of the scenario before the sortie")
+    speed_mps: float = Field(description="drift speed (m/s)")
+    course_deg: float | None = Field(description="compass course (degrees clockwise from north); null when "
+                                                 "stationary")
+    sigma_m: float = Field(description="belief standard deviation during the sortie (m; grown by diffusion_m2ps)")
+    pod: float = Field(description="probability that the sortie detects the person if this scenario is true")
+    posterior_weight: float | None = Field(description="probability of the scenario after the sortie found nothing: "
+                                                       "weight x (1 - pod) / (1 - J)")
+
+
 class ResultSummary(BaseModel):
     detection_probability: float = Field(description="J in flight: cumulative detection probability after the last "
                                                      "look the flight model predicts the camera takes")
@@ -215,6 +317,9 @@ class ResultSummary(BaseModel):
     algorithm: str
     seed: int
     looks: int = Field(description="looks planned (N)")
+    scenarios: list[ScenarioResult] | None = Field(None, description="a mixture target (two or more scenarios) "
+                                                   "only: what this sortie found out per scenario (plan.scenarios "
+                                                   "of the GeoJSON)")
     search: dict | None = Field(None, description="a sortie of a search (POST /searches/{id}/sorties): its "
                                 "conditional and cumulative detection probability, P(undetected) (plan.search "
                                 "of the GeoJSON without the heat map)")
@@ -261,6 +366,9 @@ class PlanView(PlanSummary):
     error: str | None
     uploads: list[UploadView]
     attempt_log: list[AttemptView]
+    waiting: Literal["worker_warming_up", "no_worker"] | None = Field(
+        None, description="a queued plan: why no worker has claimed it yet, when none is ready (`note` says more)")
+    note: str | None = Field(None, description="a queued plan waiting for a worker: what it waits for")
 
 
 class PlanList(BaseModel):
@@ -276,6 +384,8 @@ class WorkerView(BaseModel):
     plan_id: str | None = Field(None, description="the plan it runs; with protected reads, only with the token")
     threads: int
     heartbeat_age_s: float
+    started_at: str | None = Field(None, description="when the worker started (ISO 8601, UTC): with state "
+                                                     "`starting`, since when it warms up")
 
 
 class HealthFault(BaseModel):
@@ -285,8 +395,10 @@ class HealthFault(BaseModel):
 
 
 class Health(BaseModel):
-    status: Literal["ok", "degraded", "unavailable"] = Field(
-        description="ok (200); degraded (503): no live worker; unavailable (503): a database fault")
+    status: Literal["ok", "starting", "degraded", "unavailable"] = Field(
+        description="ok (200): a worker is ready; starting (503): no worker ready yet, one is warming up (loading "
+                    "or compiling the planner; plans are queued until it is ready); degraded (503): no live worker; "
+                    "unavailable (503): a database fault")
     database: str = Field(description='"ok", or the faults')
     faults: list[HealthFault] = []
     workers: list[WorkerView]

@@ -87,8 +87,38 @@ COORDINATE_FLAGS = {
     "lat": "last_known.lat", "lon": "last_known.lon", "start_lat": "uav.start.lat", "start_lon": "uav.start.lon",
     "area_m": "search_area.width_m", "target_speed": "target.speed_mps", "target_course": "target.course_deg",
     "sigma_m": "target.sigma_m", "last_seen": "last_seen", "altitude": "uav.altitude_m",
-    "uav_speed": "uav.max_speed_mps", "looks": "looks",
+    "uav_speed": "uav.max_speed_mps", "looks": "looks", "course_spread": "target.course_spread_deg",
+    "course_count": "target.course_count", "speed_count": "target.speed_count",
+    "stationary_fraction": "target.stationary_fraction", "diffusion": "target.diffusion_m2ps",
 }
+#: the target's shorthand flags (docs/model.md section 9) -> request field
+TARGET_SHORTHAND_FLAGS = {"course_spread": "course_spread_deg", "course_count": "course_count",
+                          "speed_count": "speed_count", "stationary_fraction": "stationary_fraction",
+                          "diffusion": "diffusion_m2ps"}
+
+
+def parse_target_speed(text: str) -> float | list[float]:
+    """``--target-speed``: a speed (``1.2``) or a range ``LO-HI`` (``0.5-1.5``), m/s."""
+    lo, sep, hi = text.strip().partition("-")
+    try:
+        return [float(lo), float(hi)] if sep and lo else float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a speed (m/s) or a range LO-HI: {text!r}") from None
+
+
+def target_from_flags(args) -> dict:
+    """The request's ``target`` of the flags: --target-speed, --target-course (omitted: unknown course when
+    moving), --sigma-m and the shorthands (--course-spread, --course-count, --speed-count,
+    --stationary-fraction, --diffusion)."""
+    target: dict = {"speed_mps": args.target_speed}
+    if args.target_course is not None:
+        target["course_deg"] = args.target_course
+    if args.sigma_m is not None:
+        target["sigma_m"] = args.sigma_m
+    for flag, key in TARGET_SHORTHAND_FLAGS.items():
+        if getattr(args, flag, None) is not None:
+            target[key] = getattr(args, flag)
+    return target
 _DURATION = re.compile(r"^\s*(?:(\d+(?:\.\d*)?)\s*h)?\s*(?:(\d+(?:\.\d*)?)\s*(?:m|min))?\s*"
                        r"(?:(\d+(?:\.\d*)?)\s*s?)?\s*$")
 
@@ -111,13 +141,11 @@ def _request_from_flags(args) -> dict:
     req: dict = {
         "last_known": {"lat": args.lat, "lon": args.lon},
         "search_area": {"center": {"lat": args.lat, "lon": args.lon}, "width_m": args.area_m, "height_m": height},
-        "target": {"speed_mps": args.target_speed, "course_deg": args.target_course},
+        "target": target_from_flags(args),
         "uav": {"start": {"lat": args.start_lat, "lon": args.start_lon}},
     }
     if args.name is not None:
         req["name"] = args.name
-    if args.sigma_m is not None:
-        req["target"]["sigma_m"] = args.sigma_m
     if args.altitude is not None:
         req["uav"]["altitude_m"] = args.altitude
     if args.uav_speed is not None:
@@ -144,6 +172,10 @@ def _apply_overrides(req: dict, args) -> dict:
         req["grid"] = {**(req.get("grid") or {}), "cell_m": args.cell_m}
     if args.sigma_fraction is not None:
         req["sigma_fraction"] = args.sigma_fraction
+    wind = {k: getattr(args, a) for k, a in (("speed_mps", "wind_speed"), ("from_deg", "wind_from"),
+                                              ("gust_mps", "gust")) if getattr(args, a, None) is not None}
+    if wind:  # --wind-speed/--wind-from/--gust over the request's wind
+        req["wind"] = {**(req.get("wind") or {}), **wind}
     return req
 
 
@@ -187,6 +219,7 @@ def _plan_until_done_or_interrupted(problem, frame, args, run=None, **kw):
     (a KeyboardInterrupt raised inside numba's compiled code would surface as a SystemError)."""
     from .optimizers import Cancelled
     from .planner import make_plan
+    from .warmup import CompileNotice
 
     stop = threading.Event()
 
@@ -198,10 +231,12 @@ def _plan_until_done_or_interrupted(problem, frame, args, run=None, **kw):
     previous = signal.signal(signal.SIGINT, on_sigint) if threading.current_thread() is threading.main_thread() \
         else None
     try:
-        callback = None if args.quiet else ProgressBar()
-        if run is not None:  # another planner (a fleet): run(cancel=..., callback=...)
-            return run(cancel=stop.is_set, callback=callback)
-        return make_plan(problem, frame, cancel=stop.is_set, threads=args.threads, callback=callback, **kw)
+        with CompileNotice() as notice:  # a first run compiles the planner: say so, then plan
+            bar = None if args.quiet else ProgressBar()
+            callback = None if bar is None else (lambda p: (notice.planning(), bar(p)))
+            if run is not None:  # another planner (a fleet): run(cancel=..., callback=...)
+                return run(cancel=stop.is_set, callback=callback)
+            return make_plan(problem, frame, cancel=stop.is_set, threads=args.threads, callback=callback, **kw)
     except Cancelled:
         raise Interrupted() from None
     except SystemError as exc:  # numba's dispatcher wraps an exception raised while it ran
@@ -216,13 +251,16 @@ def _plan_until_done_or_interrupted(problem, frame, args, run=None, **kw):
 
 def _cmd_plan(args) -> int:
     _check_out(args.out)  # before any work
-    sources = [n for n, v in (("--scenario", args.scenario), ("--request", args.request), ("--lat", args.lat))
-               if v is not None]
+    sources = [n for n, v in (("--scenario", args.scenario), ("--request", args.request), ("--lat", args.lat),
+                              ("--caltopo", args.caltopo)) if v is not None]
     if len(sources) != 1:
-        raise InvalidParameter("plan", "give exactly one of --scenario NAME, --request FILE.json, or --lat/--lon "
-                                       f"with the search's coordinates (got {', '.join(sources) or 'none'})")
+        raise InvalidParameter("plan", "give exactly one of --scenario NAME, --request FILE.json, --caltopo "
+                                       "MAP.json, or --lat/--lon with the search's coordinates (got "
+                                       f"{', '.join(sources) or 'none'})")
     if args.request is not None:
         req = _read_request(args.request)
+    elif args.caltopo is not None:
+        req = _request_from_caltopo(args)
     elif args.lat is not None:
         req = _request_from_flags(args)
     else:
@@ -240,6 +278,9 @@ def _cmd_plan(args) -> int:
     if getattr(job, "fleet", None) and args.after:
         raise InvalidParameter("--after", "a fleet request cannot be a later sortie of a search yet: plan the "
                                           "fleet without --after")
+    if len(job.problem.scenarios) > 1 and args.after:
+        raise InvalidParameter("--after", "a mixture of scenarios cannot be a later sortie of a search yet: give "
+                                          "target.speed_mps with course_deg (docs/model.md section 9)")
     if getattr(job, "fleet", None):  # the request's fleet member (issue 12): the fleet planner
         from .fleet import plan_fleet, spec_from_dict
         from .fleet.geojson import fleet_geojson
@@ -271,6 +312,48 @@ def _cmd_plan(args) -> int:
     _write_out(args.out, json.dumps(doc, indent=None if args.compact else 1) + "\n")
     print(summary_line(label, doc) + (after or "") + f" -> {args.out}", file=sys.stderr)
     return 0
+
+
+def _read_caltopo(path: str):
+    from .caltopo import read_caltopo
+
+    try:
+        with open(path, "rb") as f:
+            return read_caltopo(f.read())
+    except OSError as exc:
+        raise InvalidParameter("--caltopo", f"cannot read {path}: {exc.strerror}") from None
+
+
+def _request_from_caltopo(args) -> dict:
+    """``plan --caltopo MAP.json``: the request of a CalTopo map (area, last known position, start), with the
+    coordinate flags that were given (--start-lat/--start-lon, --altitude, --looks, ...) over its defaults."""
+    from .caltopo import plan_request
+
+    m = _read_caltopo(args.caltopo)
+    if (args.start_lat is None) != (args.start_lon is None):
+        raise InvalidParameter("--start-lat" if args.start_lat is None else "--start-lon",
+                               "give both --start-lat and --start-lon (or neither: the map's launch marker)")
+    start = (args.start_lat, args.start_lon) if args.start_lat is not None else None
+    req = plan_request(m, start=start, name=args.name)
+    if args.target_speed or args.target_course:
+        req["target"] = {"speed_mps": args.target_speed, "course_deg": args.target_course}
+    if args.sigma_m is not None:
+        req.setdefault("target", {})["sigma_m"] = args.sigma_m
+    for flag, key in (("altitude", "altitude_m"), ("uav_speed", "max_speed_mps")):
+        if getattr(args, flag) is not None:
+            req["uav"][key] = getattr(args, flag)
+    if args.looks is not None:
+        req["looks"] = args.looks
+    if args.last_seen is not None:
+        req["last_seen"] = parse_last_seen(args.last_seen)
+    titles = ", ".join(s.title for s in m.segments)
+    print(f"pde-search: CalTopo map: {len(m.segments)} segments ({titles}); last known position "
+          f"{m.last_known.title or 'marker'} ({m.last_known.lat:.6f}, {m.last_known.lon:.6f}); UAV start "
+          f"({req['uav']['start']['lat']:.6f}, {req['uav']['start']['lon']:.6f}); search area "
+          f"{req['search_area']['width_m']} m x {req['search_area']['height_m']} m", file=sys.stderr)
+    for note in m.notes:
+        print(f"pde-search: note: {note}", file=sys.stderr)
+    return req
 
 
 def _read_request(path: str) -> dict:
@@ -306,6 +389,28 @@ def _cmd_scenarios(args) -> int:
     return 0
 
 
+def _cmd_warm_up(args) -> int:
+    """Compile every kernel a plan uses into numba's cache (the install step; see pde_search.warmup)."""
+    import numba
+
+    from .warmup import ProgressLine, default_jobs, warm_up
+
+    jobs = args.jobs if args.jobs is not None else default_jobs()
+    report = warm_up(jobs=jobs, progress=ProgressLine())
+    where = numba.config.CACHE_DIR
+    if report.compiled:
+        print(f"pde-search: planner compiled: {report.compiled} kernels compiled, {report.done - report.compiled} "
+              f"were cached, in {report.elapsed_s:.1f} s ({jobs} process{'es' if jobs > 1 else ''}; cache {where})",
+              file=sys.stderr)
+    else:
+        print(f"pde-search: planner compiled already: {report.done} kernels in the cache ({where}), checked in "
+              f"{report.elapsed_s:.1f} s", file=sys.stderr)
+    if report.missing:
+        print(f"pde-search: warm-up: {len(report.missing)} kernels not compiled by any warm-up task (they compile "
+              f"at their first use): {', '.join(report.missing)}", file=sys.stderr)
+    return 0
+
+
 def _cmd_serve(args) -> int:
     from app.serve import serve  # the service lives beside the core
 
@@ -317,8 +422,27 @@ def _cmd_export(args) -> int:
 
     with open(args.plan) as f:
         doc = json.load(f)
-    content, _media_type = render(doc, args.format, autopilot=args.autopilot)
-    if args.out == "-":
+    options: dict = {}
+    if args.format == "wpml":
+        options["drone"] = args.drone
+    elif args.drone is not None:
+        raise InvalidParameter("--drone", "only for --format wpml (the DJI model)")
+    if (args.caltopo is not None or args.looks is not None) and args.format != "caltopo":
+        raise InvalidParameter("--caltopo" if args.caltopo is not None else "--looks", "only for --format caltopo")
+    if args.caltopo is not None:
+        options["segments"] = _read_caltopo(args.caltopo).segments
+    if args.looks is not None:
+        from .search_cli import load_after
+
+        options["looks"] = load_after([args.looks])[0][1]
+    content, _media_type = render(doc, args.format, autopilot=args.autopilot, **options)
+    if isinstance(content, bytes):
+        if args.out == "-":
+            sys.stdout.buffer.write(content)
+        else:
+            with open(args.out, "wb") as f:
+                f.write(content)
+    elif args.out == "-":
         sys.stdout.write(content)
     else:
         with open(args.out, "w") as f:
@@ -359,6 +483,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default=None, choices=list(PRESETS), help="paper scenario 1..6 or 'experiment'")
     p.add_argument("--request", default=None, metavar="FILE.json",
                    help="a POST /plans request body (same fields, defaults and checks as the API; - for stdin)")
+    p.add_argument("--caltopo", default=None, metavar="MAP.json",
+                   help="a CalTopo/SARTopo map's GeoJSON export: the segments' bounding box is the search area, "
+                        "the LKP marker the last known position, a 'launch' marker the UAV start (or "
+                        "--start-lat/--start-lon); the coordinate flags given override the rest")
     c = p.add_argument_group("a search by coordinates (the common case of --request)")
     c.add_argument("--lat", type=float, default=None, help="last known position, latitude (degrees)")
     c.add_argument("--lon", type=float, default=None, help="last known position, longitude (degrees)")
@@ -367,8 +495,19 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--area-m", type=float, default=200.0,
                    help="side of the square search area centred on the last known position (m, default 200)")
     c.add_argument("--area-height-m", type=float, default=None, help="north-south side if not square (m)")
-    c.add_argument("--target-speed", type=float, default=0.0, help="person's drift speed (m/s, default 0)")
-    c.add_argument("--target-course", type=float, default=0.0, help="drift course, compass degrees (default 0)")
+    c.add_argument("--target-speed", type=parse_target_speed, default=0.0,
+                   help="person's drift speed (m/s, default 0), or a range LO-HI (e.g. 0.5-1.5: --speed-count speeds)")
+    c.add_argument("--target-course", type=float, default=None,
+                   help="drift course, compass degrees; omitted with a moving target: unknown (--course-count "
+                        "courses round the compass, default 8)")
+    c.add_argument("--course-spread", type=float, default=None,
+                   help="a fan of courses this wide (degrees) centred on --target-course; 360: unknown course")
+    c.add_argument("--course-count", type=int, default=None, help="course hypotheses of an unknown course or a fan")
+    c.add_argument("--speed-count", type=int, default=None, help="speed hypotheses of a speed range (default 3)")
+    c.add_argument("--stationary-fraction", type=float, default=None,
+                   help="probability that the person stays put (a speed-0 scenario), e.g. 0.2")
+    c.add_argument("--diffusion", type=float, default=None,
+                   help="random-walk growth of the belief, m^2/s: sigma^2 + 2 D t (t since last seen)")
     c.add_argument("--sigma-m", type=float, default=None, help="belief sigma (m; default 25%% of the area side)")
     c.add_argument("--last-seen", default=None,
                    help="time since last seen at take-off: seconds, 40min, 1h30m, or an ISO 8601 time with a zone")
@@ -392,6 +531,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "time; J within noise for pde, 0.6 %% lower for flyable_pde (bench/results/coarse_to_fine.md)")
     p.add_argument("--fine-iterations", type=int, default=None,
                    help="with --coarse-cell-m: the last iterations, on --cell-m (default 10)")
+    p.add_argument("--wind-speed", type=float, default=None,
+                   help="wind at the flight altitude (m/s, default 0: calm); the plan is flown and scored in it")
+    p.add_argument("--wind-from", type=float, default=None,
+                   help="compass direction the wind blows FROM (degrees in [0, 360), 90 = from the east)")
+    p.add_argument("--gust", type=float, default=None,
+                   help="gusts above --wind-speed (m/s): a margin in the headway check, not in the path")
     p.add_argument("--threads", type=int, default=None, help="planner threads (default: all cores)")
     p.add_argument("--after", action="append", default=[], metavar="LOOKS.json",
                    help="a sortie of a search: the looks an earlier sortie flew (pde-search looks/flown --out), "
@@ -405,6 +550,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=_cmd_scenarios)
 
+    w = sub.add_parser("warm-up", help="compile the planner's kernels now (the install does; else the first plan)",
+                       description="Compile every numba kernel the planners and flight models use into numba's "
+                                   "on-disk cache, so that the first plan and a new worker start at once. Run once "
+                                   "per install (make install does); a no-op, in seconds, when they are cached.")
+    w.add_argument("--jobs", type=int, default=None,
+                   help="compiling processes (default: the cores, at most 3)")
+    w.set_defaults(func=_cmd_warm_up)
+
     v = sub.add_parser("serve", help="run the API and a worker on the embedded defaults (SQLite, local worker)")
     v.add_argument("--host", default=None, help="bind address (default from settings: 127.0.0.1)")
     v.add_argument("--port", type=int, default=None, help="port (default from settings: 8000)")
@@ -413,9 +566,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("export", help="convert a plan GeoJSON into a ground-station or mapping file")
     e.add_argument("plan", help="plan GeoJSON file")
-    e.add_argument("--format", required=True, choices=["plan", "waypoints", "gpx", "kml"],
+    e.add_argument("--format", required=True, choices=["plan", "waypoints", "gpx", "kml", "wpml", "litchi", "caltopo"],
                    help="plan: QGroundControl .plan JSON; waypoints: Mission Planner text (QGC WPL 110); "
-                        "gpx: GPX 1.1 waypoints, route and track; kml: KML 2.2 path, looks and footprints")
+                        "gpx: GPX 1.1 waypoints, route and track; kml: KML 2.2 path, looks and footprints; "
+                        "wpml: DJI Pilot 2 mission (.kmz, WPML); litchi: Litchi mission CSV; caltopo: the sortie "
+                        "as GeoJSON for CalTopo/SARTopo (track, coverage, POD per segment)")
+    e.add_argument("--drone", default=None, choices=["m30", "m30t", "m3e", "m3t", "m3m"],
+                   help="wpml: the DJI model (Matrice 30 / 30T, Mavic 3 Enterprise / Thermal / Multispectral); "
+                        "default m30t")
+    e.add_argument("--caltopo", default=None, metavar="MAP.json",
+                   help="caltopo: the CalTopo map (GeoJSON export) whose segments get the sortie's POD "
+                        "(default: the plan's search area)")
+    e.add_argument("--looks", default=None, metavar="LOOKS.json",
+                   help="caltopo: the looks really flown (pde-search looks --out) instead of the plan's")
     e.add_argument("--autopilot", default="px4", choices=["px4", "ardupilot"],
                    help="mission flavour for plan/waypoints: px4 (waypoint yaw, gimbal manager) or "
                         "ardupilot (home item, CONDITION_YAW per look, DO_MOUNT_CONTROL); default px4")

@@ -19,7 +19,11 @@ A FeatureCollection with a top-level foreign member ``plan`` and features whose
   (``t_s`` after the first leg starts), with its ``p_d`` and the ``cumulative_detection``
   after it; ``footprint``: each look's camera footprint (property ``look``);
 - ``ideal_path`` (the paper's algorithms only): the idealised path they optimised, one
-  vertex per look.
+  vertex per look;
+- ``scenario_track`` (a mixture target only, docs/model.md section 9): each scenario's belief
+  mean from the mission start to its end, with its ``weight``, ``speed_mps``, ``course_deg``,
+  ``sigma_m``, ``pod`` and ``posterior_weight``. For a mixture ``target_track`` is the mixture's
+  mean and there is no ``belief_region`` (the mixture's regions are not discs).
 
 ``plan`` carries ``detection_probability`` (J in flight: of the predicted looks, the
 number every plan is judged by; = ``detection_probability_flown``),
@@ -28,7 +32,10 @@ optimise it; null for flight plans), both cumulative curves, ``mission`` (durati
 legs, time budget), ``vehicle`` (autopilot and parameters of the prediction), ``belief``
 (the belief at mission start on a coarse grid, :func:`pde_search.model.regions.coarse_grid`),
 ``frame``, ``problem``, the algorithm's run and ``format`` (2; format 1 plans had one
-waypoint per look and no flown prediction). A sortie of a search (planned after earlier
+waypoint per look and no flown prediction). A mixture target adds ``plan.scenarios`` (the table of
+:func:`scenario_rows`: per scenario its weight, speed, course, sigma, the sortie's probability of
+detection and the scenario's posterior weight) and its ``belief`` holds the mixture's ``mass`` grid
+(:func:`pde_search.model.mixture.mixture_coarse_grid`). A sortie of a search (planned after earlier
 sorties' flown looks) adds ``plan.search`` and the ``earlier_track`` / ``earlier_footprint``
 features: :mod:`pde_search.sortie_geojson` (docs/searches.md). Coordinates are [lon, lat] in WGS84 degrees;
 polygon rings are closed with counter-clockwise exteriors. Headings are compass degrees.
@@ -38,13 +45,17 @@ from __future__ import annotations
 import numpy as np
 
 from . import __version__
+from .flight.wind import vehicle_report, wind_report
 from .geo import compass_deg
+from .model.mixture import mixture_coarse_grid
 from .model.regions import coarse_grid, region_polygon
 from .planner import Plan
 
 FORMAT = 2
 FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "belief_region", "path", "waypoint",
                  "flown_track", "look", "footprint", "ideal_path")
+#: the kinds a mixture target's plan adds (and it has no belief_region)
+MIXTURE_KINDS = ("scenario_track",)
 #: probabilities of the belief regions written into every plan
 REGION_PROBABILITIES = (0.5, 0.9)
 #: vertices per second of the flown_track feature (fewer for a mission so long that it would pass
@@ -70,12 +81,33 @@ def _floats(a) -> list[float]:
     return [float(v) for v in a]
 
 
+def scenario_rows(plan: Plan) -> list[dict] | None:
+    """The mixture's table (None for a single target): per scenario, in the problem's order, ``index``,
+    ``weight`` (before the sortie), ``speed_mps``, ``course_deg`` (compass; null when stationary),
+    ``sigma_m`` (held during the sortie), ``velocity_xy_mps``, ``pod`` (this sortie's probability of
+    detection given the scenario), ``posterior_weight`` (the scenario's probability after the sortie
+    found nothing) and, after earlier looks, ``weight_before``."""
+    if len(plan.problem.scenarios) < 2 or plan.scenarios is None:
+        return None
+    rows = []
+    for k, (sc, rep) in enumerate(zip(plan.problem.scenarios, plan.scenarios)):
+        vx, vy = (float(v) for v in sc.velocity_xy_mps)
+        speed = float(np.hypot(vx, vy))
+        rows.append({"index": k, "weight": float(sc.weight), "speed_mps": speed,
+                     "course_deg": round(compass_deg(float(np.arctan2(vy, vx))), 9) if speed > 0 else None,
+                     "sigma_m": float(sc.sigma_m), "velocity_xy_mps": [vx, vy],
+                     **{key: rep[key] for key in ("pod", "posterior_weight", "weight_before") if key in rep}})
+    return rows
+
+
 def plan_geojson(plan: Plan) -> dict:
     """The plan as a GeoJSON FeatureCollection dictionary (JSON-serialisable)."""
     problem, frame, res, flight = plan.problem, plan.frame, plan.result, plan.flight
+    mixture = len(problem.scenarios) > 1
+    shown = problem.scenario_problems()[0][1] if not mixture else problem  # one scenario: that target
     dt = problem.dt_s
     w, h = problem.width_m, problem.height_m
-    vx, vy = problem.target_velocity_xy_mps
+    vx, vy = shown.target_velocity_xy_mps
     fplan, traj, looks = flight.plan, flight.trajectory, flight.looks
     curve = _floats(plan.flown_curve)
     vehicle_index = int(looks.vehicle[0]) if len(looks) else 0
@@ -88,7 +120,7 @@ def plan_geojson(plan: Plan) -> dict:
         _feature(
             {"type": "Point", "coordinates": _lonlat(frame, [problem.mu0_xy[0]], [problem.mu0_xy[1]])[0]},
             kind="last_known_position", x_m=float(problem.mu0_xy[0]), y_m=float(problem.mu0_xy[1]),
-            sigma_m=problem.sigma_m,
+            sigma_m=shown.sigma_m,
         ),
     ]
     end = max(traj.duration_s, problem.looks * dt)
@@ -103,8 +135,16 @@ def plan_geojson(plan: Plan) -> dict:
             t_s=_floats(t_mission),
         )
     )
-    for p in REGION_PROBABILITIES:
-        radius, ring = region_polygon(problem, p)
+    rows = scenario_rows(plan)
+    for row in rows or ():  # a mixture: each scenario's track, weighted
+        sx, sy = row["velocity_xy_mps"]
+        features.append(_feature(
+            {"type": "LineString",
+             "coordinates": _lonlat(frame, problem.mu0_xy[0] + t_belief * sx, problem.mu0_xy[1] + t_belief * sy)},
+            kind="scenario_track", t_s=_floats(t_mission),
+            **{k: v for k, v in row.items() if k != "velocity_xy_mps"}))
+    for p in REGION_PROBABILITIES if not mixture else ():
+        radius, ring = region_polygon(shown, p)
         xs, ys = zip(*ring)
         features.append(_feature({"type": "Polygon", "coordinates": [_lonlat(frame, xs, ys)]}, kind="belief_region",
                                  probability=p, radius_m=float(radius),
@@ -176,7 +216,9 @@ def plan_geojson(plan: Plan) -> dict:
                 "camera": "a photo every dt_s from the start of the first leg",
                 "t0_after_last_seen_s": float(problem.t_start_s),
             },
-            "vehicle": {"autopilot": plan.vehicle.autopilot, "params": plan.vehicle.to_dict()},
+            # the vehicle (with validated: false for PX4, whose model no flight has checked) and the wind
+            # the plan was made for, with each leg's modelled ground speed (pde_search.flight.wind)
+            "vehicle": vehicle_report(plan.vehicle), "wind": wind_report(plan.vehicle, fplan),
             "algorithm": res.algorithm,
             "seed": res.seed,
             "evaluations": int(res.evaluations),
@@ -185,8 +227,9 @@ def plan_geojson(plan: Plan) -> dict:
             "convergence": _floats(res.history),
             "frame": frame.to_dict(),
             "problem": problem.to_dict(),
-            "belief": coarse_grid(problem),
+            "belief": coarse_grid(shown) if not mixture else mixture_coarse_grid(problem),
             "generator": f"pde-search {__version__}",
+            **({"scenarios": rows} if rows is not None else {}),
         },
         "features": features,
     }
@@ -200,4 +243,7 @@ SUMMARY_KEYS = ("detection_probability", "detection_probability_flown", "detecti
 def plan_summary(doc: dict) -> dict:
     """The short form of a plan GeoJSON: J in flight (and idealised), the curve, the mission."""
     plan = doc["plan"]
-    return {**{k: plan[k] for k in SUMMARY_KEYS}, "looks": int(plan["problem"]["looks"])}
+    summary = {**{k: plan[k] for k in SUMMARY_KEYS}, "looks": int(plan["problem"]["looks"])}
+    if plan.get("scenarios") is not None:  # a mixture target: what the sortie found out per scenario
+        summary["scenarios"] = plan["scenarios"]
+    return summary

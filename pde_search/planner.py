@@ -19,9 +19,10 @@ import numpy as np
 from .flight.flown import FlownPrediction, predict_flight
 from .flight.paths import path_flight_plan
 from .flight.vehicle import ArduCopter, Vehicle
+from .flight.wind import check_wind
 from .geo import LocalFrame
-from .model.fitness import FastEvaluator
 from .model.looks import Looks
+from .model.mixture import make_evaluator, scenario_report
 from .model.problem import Problem
 from .optimizers import OptimizeResult, Progress, get_optimizer
 
@@ -37,7 +38,8 @@ class Plan:
     result: the optimiser's; flight: the flight plan, its predicted trajectory and looks;
     flown_curve: cumulative detection probability after each flown look (time order;
     counting the fixed looks first when there are any); fixed: looks that were already
-    taken (earlier sorties, other vehicles), or None.
+    taken (earlier sorties, other vehicles), or None; scenarios: for a mixture target, what the
+    flown looks found out per scenario (:func:`pde_search.model.mixture.scenario_report`), else None.
     """
 
     problem: Problem
@@ -47,6 +49,7 @@ class Plan:
     flight: FlownPrediction
     flown_curve: np.ndarray
     fixed: Looks | None = None
+    scenarios: list[dict] | None = None
 
     @property
     def detection_probability(self) -> float:
@@ -100,9 +103,10 @@ def make_plan(
     :class:`pde_search.optimizers.Cancelled` when ``cancel()`` turns True.
     """
     vehicle = vehicle if vehicle is not None else ArduCopter()
+    check_wind(vehicle, problem.rho_min_m / problem.dt_s)  # a wind it cannot fly against: names wind.speed_mps
     cls = get_optimizer(algorithm)
     with numba_threads(threads):
-        evaluator = FastEvaluator(problem, fixed=fixed)
+        evaluator = make_evaluator(problem, fixed=fixed)  # a mixture target: J = sum of w_k J_k
         if cls.uses_vehicle:
             options["vehicle"] = vehicle
         solver = cls(problem, population=population, iterations=iterations, seed=seed, evaluator=evaluator,
@@ -114,4 +118,6 @@ def make_plan(
         else:
             flight = predict_flight(problem, path_flight_plan(problem, result.path.xs, result.path.ys), vehicle)
             flown_curve = evaluator.looks_curve(flight.looks)
-    return Plan(problem, frame, result, vehicle, flight, flown_curve, fixed if fixed is not None and len(fixed) else None)
+        scenarios = scenario_report(evaluator, flight.looks)
+    return Plan(problem, frame, result, vehicle, flight, flown_curve, fixed if fixed is not None and len(fixed) else None,
+                scenarios)

@@ -346,6 +346,13 @@ async function openPlan(id, { fill = false } = {}) {
   await showPlan(r.data);
 }
 
+// a queued plan: why it waits when no worker is ready (GET /plans/{id}'s waiting and note)
+function queuedText(plan) {
+  if (plan.waiting === "worker_warming_up") return "planner warming up: the plan starts once the worker is ready…";
+  if (plan.waiting === "no_worker") return "queued: no worker is running…";
+  return "queued…";
+}
+
 async function showPlan(plan) {
   if (plan.id !== state.planId) return; // another plan was opened meanwhile
   state.plan = plan;
@@ -358,10 +365,12 @@ async function showPlan(plan) {
     const p = plan.progress;
     const frac = p.iteration === null ? 0 : (p.iteration + 1) / (p.iterations + 1);
     $("#progress-bar").style.width = `${Math.round(100 * frac)}%`;
-    $("#progress-text").textContent = plan.status === "queued" ? "queued…" :
+    $("#progress-text").textContent = plan.status === "queued" ? queuedText(plan) :
       p.iteration === null ? "starting…" :
       `iteration ${p.iteration} / ${p.iterations} · best J ${p.best_detection_probability.toFixed(4)}`;
     $("#cancel-button").disabled = plan.cancel_requested;
+    $("#progress-text").title = plan.note || "";
+    if (plan.waiting === "worker_warming_up" && $("#health").dataset.status !== "starting") refreshHealth();
     state.poll = setTimeout(async () => {
       const r = await api(`plans/${plan.id}`);
       if (r.ok) await showPlan(r.data); else showResultError(detailText(r.data));
@@ -586,13 +595,18 @@ const FILES = {
   waypoints: { path: (id) => `plans/${id}/mission.waypoints`, name: (id) => `pde-${id}-mission.waypoints` },
   gpx: { path: (id) => `plans/${id}/path.gpx`, name: (id) => `pde-${id}-path.gpx` },
   kml: { path: (id) => `plans/${id}/path.kml`, name: (id) => `pde-${id}-path.kml` },
+  wpml: { path: (id) => `plans/${id}/mission.kmz`, name: (id) => `pde-${id}-mission.kmz`, single: true },
+  litchi: { path: (id) => `plans/${id}/mission.litchi.csv`, name: (id) => `pde-${id}-mission.litchi.csv`, single: true },
+  caltopo: { path: (id) => `plans/${id}/sortie.caltopo.json`, name: (id) => `pde-${id}-sortie.caltopo.json`, single: true },
 };
 
 async function download(kind) {
   const id = state.planId, f = FILES[kind];
   const autopilot = $("#autopilot").value;
-  const query = kind === "plan" || kind === "waypoints" ? `?autopilot=${autopilot}` : "";
+  const query = kind === "plan" || kind === "waypoints" ? `?autopilot=${autopilot}`
+    : kind === "wpml" ? `?drone=${$("#dji-drone").value}` : "";
   const k = kind === "geojson" ? 0 : fleetSize(state.doc);
+  if (k && f.single) { showResultError("DJI, Litchi and CalTopo files are for one-vehicle plans (not fleets) yet"); return; }
   if (k) { // a fleet: one file per vehicle, /plans/{id}/vehicles/{i}/...
     for (let i = 0; i < k; i++) {
       const name = f.name(id).replace(`pde-${id}`, `pde-${id}-v${i}`);
@@ -684,9 +698,13 @@ async function refreshHealth() {
     const r = await fetch("healthz", { headers: state.token ? { Authorization: `Bearer ${state.token}` } : {} });
     const h = await r.json();
     const busy = (h.workers || []).some((w) => w.state === "busy");
-    el.textContent = r.ok ? (busy ? "worker busy" : "worker ready") : "no worker";
-    el.className = `badge ${r.ok ? "ok" : "bad"}`;
+    const starting = h.status === "starting"; // no worker ready yet: one loads (or compiles) the planner
+    el.textContent = r.ok ? (busy ? "worker busy" : "worker ready") : starting ? "planner warming up" : "no worker";
+    el.className = `badge ${r.ok ? "ok" : starting ? "queued" : "bad"}`;
     el.title = r.ok ? `${h.workers.length} worker(s)` : h.detail || "";
+    el.dataset.status = h.status || "";
+    clearTimeout(state.healthPoll); // until a worker is ready, ask again every few seconds
+    if (starting) state.healthPoll = setTimeout(refreshHealth, 3000);
   } catch (_) {
     el.textContent = "server unreachable"; el.className = "badge bad";
   }

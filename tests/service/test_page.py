@@ -15,6 +15,7 @@ import os
 import re
 import shutil
 import sys
+import zipfile
 from dataclasses import replace
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -230,6 +231,18 @@ def test_plan_on_the_map_in_a_real_browser(browser, server, vehicle, tmp_path):
         imported = mission_raw.import_qgroundcontrol_mission_from_string(text)
     want = build_mission(doc, autopilot="px4")
     assert_same_items(imported.mission_items, [replace(it, frame=FILE_FRAME.get(it.frame, it.frame)) for it in want])
+    # the DJI mission for the model picked, the Litchi CSV, the CalTopo sortie
+    page.select_option("#dji-drone", "m3t")
+    with page.expect_download() as d:
+        page.click("[data-download=wpml]")
+    assert d.value.suggested_filename == f"pde-{plan_id}-mission.kmz"
+    with zipfile.ZipFile(d.value.path()) as z:
+        assert "<wpml:droneEnumValue>77</wpml:droneEnumValue>" in z.read("wpmz/waylines.wpml").decode()
+    for kind, name in (("litchi", "mission.litchi.csv"), ("caltopo", "sortie.caltopo.json")):
+        with page.expect_download() as d:
+            page.click(f"[data-download={kind}]")
+        assert d.value.suggested_filename == f"pde-{plan_id}-{name}"
+    assert Path(d.value.path()).read_text() == api.get(f"/plans/{plan_id}/sortie.caltopo.json").text
 
     # upload to the configured vehicle, result shown
     page.click("#vehicle-buttons button[data-vehicle=sitl]")
