@@ -13,7 +13,7 @@ INSTALLED_TEST := $(VENV)/.installed-test
 WARMED := $(VENV)/.warmed-up
 KERNEL_SOURCES := $(shell grep -rl --include='*.py' numba pde_search 2>/dev/null)
 
-.PHONY: serve test install install-test warm-up bench clean
+.PHONY: serve test test-fast lint typecheck check install install-test warm-up bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -43,6 +43,20 @@ serve: install
 
 test: install-test
 	$(BIN)/python -m pytest -q
+
+# the quick loop: the tests that start no server, browser, worker process or PostgreSQL (about 3 minutes)
+test-fast: install-test
+	$(BIN)/python -m pytest -q --ignore=tests/service
+
+# ruff: pycodestyle, pyflakes, import order (pyproject.toml [tool.ruff])
+lint: install-test
+	$(BIN)/ruff check .
+
+# mypy with the pydantic plugin on pde_search, app and worker (pyproject.toml [tool.mypy])
+typecheck: install-test
+	$(BIN)/mypy
+
+check: lint typecheck
 
 bench: install-test
 	$(BIN)/python bench/speed.py

@@ -24,8 +24,8 @@ from pde_search.model.camera import Camera
 from pde_search.model.fitness import runs_per_look
 from pde_search.model.problem import outside_by
 
-from .request_errors import RequestInvalid, error
 from .fleet_schemas import FleetRequest
+from .request_errors import RequestInvalid, error
 
 #: the only algorithm that plans a fleet (its vehicles fly their own flight model's looks)
 FLEET_ALGORITHM = "flyable_pde"

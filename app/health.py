@@ -23,7 +23,6 @@ import os
 import time
 
 import anyio
-
 from sqlalchemy import text
 from sqlalchemy.orm import Session
 

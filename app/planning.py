@@ -15,19 +15,25 @@ from datetime import datetime, timezone
 from typing import TYPE_CHECKING
 
 from pde_search import optimizers
-from pde_search.model.camera import Camera
-from pde_search.model.fitness import runs_per_look
 from pde_search.errors import InvalidParameter
 from pde_search.flight.flown import takeoff_to_first_leg_s
 from pde_search.flight.mission import DEFAULT_MAX_SPEED_MPS
 from pde_search.flight.vehicle import ArduCopter, Vehicle, vehicle_from_spec, vehicle_to_spec
 from pde_search.flight.wind import with_wind
 from pde_search.geo import LocalFrame, check_one_side_of_the_antimeridian
-from pde_search.presets import get_preset
 from pde_search.model.belief import check_belief
-from pde_search.model.mixture import (Hypothesis, diffused_sigma, expand_target, normalised_weights,
-                                      reference_time_s, scenarios_of)
+from pde_search.model.camera import Camera
+from pde_search.model.fitness import runs_per_look
+from pde_search.model.mixture import (
+    Hypothesis,
+    diffused_sigma,
+    expand_target,
+    normalised_weights,
+    reference_time_s,
+    scenarios_of,
+)
 from pde_search.model.problem import MAX_START_S, Problem, outside_by
+from pde_search.presets import get_preset
 
 from .request_errors import RequestInvalid, error
 from .schemas import CustomPlanRequest, PresetPlanRequest, Target
@@ -253,7 +259,8 @@ def check_sensor(problem: Problem) -> None:
         raise RequestInvalid([error(("body", "grid", "cell_m"),
                                     f"a grid cell ({problem.cell_m:g} m x {problem.cell_m:g} m) is larger than the "
                                     f"camera footprint ({shape.area_m2:.3g} m^2 at {problem.altitude_m:g} m): no "
-                                    "look could cover a cell; use a smaller cell_m or fly higher", "invalid_parameter")])
+                                    "look could cover a cell; use a smaller cell_m or fly higher",
+                                    "invalid_parameter")])
 
 
 def check_geometry(problem: Problem, frame: LocalFrame) -> None:

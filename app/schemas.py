@@ -156,8 +156,9 @@ class OptimizerSpec(RequestModel):
         None, gt=0, le=1000,
         description="score the initial population and all but the last fine_iterations iterations on a grid of "
                     "this cell side (m, >= grid.cell_m), then the rest on grid.cell_m: about half the time on fine "
-                    "grids, J within noise for pde, 0.6 % lower for flyable_pde (bench/results/coarse_to_fine.md); the plan, its J and its curve are "
-                    "always grid.cell_m's. For pde, pde_seeded and flyable_pde (a search's sorties too); not for fleets yet. "
+                    "grids, J within noise for pde, 0.6 % lower for flyable_pde (bench/results/coarse_to_fine.md); "
+                    "the plan, its J and its curve are always grid.cell_m's. For pde, pde_seeded and flyable_pde "
+                    "(a search's sorties too); not for fleets yet. "
                     "Default: every iteration on grid.cell_m")
     fine_iterations: int = Field(10, ge=0, le=MAX_ITERATIONS,
                                  description="with coarse_cell_m: the last iterations, scored on grid.cell_m")
@@ -172,8 +173,8 @@ class VehicleSpec(RequestModel):
     params: dict[str, float] = Field(
         default_factory=dict, max_length=64,
         description="the autopilot's parameters that shape the flight, by their own names and units, over the "
-                    "defaults (e.g. {\"WPNAV_SPEED\": 800, \"WPNAV_ACCEL\": 250, \"WPNAV_RADIUS\": 200} for ArduCopter, "
-                    "{\"MPC_XY_VEL_MAX\": 12} for PX4); an unknown name is an error")
+                    "defaults (e.g. {\"WPNAV_SPEED\": 800, \"WPNAV_ACCEL\": 250, \"WPNAV_RADIUS\": 200} for "
+                    "ArduCopter, {\"MPC_XY_VEL_MAX\": 12} for PX4); an unknown name is an error")
 
 
 class Wind(RequestModel):

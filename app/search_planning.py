@@ -28,8 +28,8 @@ from pde_search.model.problem import Problem
 from pde_search.sortie_geojson import predicted_looks, predicted_track
 
 from . import planning
-from .request_errors import RequestInvalid, error
 from .planning import JobSpec
+from .request_errors import RequestInvalid, error
 from .schemas import CustomPlanRequest, PresetPlanRequest
 from .search_schemas import CustomSearchRequest, PresetSearchRequest, SortieRequest
 from .settings import Settings

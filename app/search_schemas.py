@@ -9,9 +9,21 @@ from pydantic import BaseModel, BeforeValidator, Discriminator, Field, Tag
 
 from pde_search.model.problem import MAX_LOOKS
 
-from .schemas import (CameraSpec, Grid, LatLon, OptimizerSpec, RequestModel, ScenarioName, SearchArea, Target, UAV,
-                      VehicleSpec, _scenario_name)
-from .tags import SEARCH_CUSTOM_TAG as CUSTOM_TAG, SEARCH_PRESET_TAG as PRESET_TAG
+from .schemas import (
+    UAV,
+    CameraSpec,
+    Grid,
+    LatLon,
+    OptimizerSpec,
+    RequestModel,
+    ScenarioName,
+    SearchArea,
+    Target,
+    VehicleSpec,
+    _scenario_name,
+)
+from .tags import SEARCH_CUSTOM_TAG as CUSTOM_TAG
+from .tags import SEARCH_PRESET_TAG as PRESET_TAG
 
 LAST_SEEN_DOC = ("when the person was last seen, ISO 8601 with a zone (e.g. 2026-12-14T09:20:00+07:00): every look's "
                  "time counts from it, and a flight log's times are related to it")

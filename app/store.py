@@ -8,9 +8,20 @@ from datetime import timedelta
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
-from .models import (CANCELLED, FAILED, FINISHED, QUEUED, RUNNING, STARTING, SUCCEEDED, AttemptRow, PlanRow, UploadRow,
-                     WorkerRow,
-                     utcnow)
+from .models import (
+    CANCELLED,
+    FAILED,
+    FINISHED,
+    QUEUED,
+    RUNNING,
+    STARTING,
+    SUCCEEDED,
+    AttemptRow,
+    PlanRow,
+    UploadRow,
+    WorkerRow,
+    utcnow,
+)
 from .planning import JobSpec
 
 plans = PlanRow.__table__

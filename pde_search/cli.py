@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import re
 import signal
@@ -199,8 +198,8 @@ def job_from_request(req) -> object:
     that is the server's policy, PDE_COMPUTE_BUDGET). Raises :class:`RequestErrors` naming the fields."""
     from pydantic import TypeAdapter, ValidationError  # the service's schema, imported only when needed
 
-    from app.request_errors import RequestInvalid, strip_tag
     from app.planning import Budgets, build_job
+    from app.request_errors import RequestInvalid, strip_tag
     from app.schemas import PlanRequest
 
     try:

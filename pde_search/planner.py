@@ -119,5 +119,5 @@ def make_plan(
             flight = predict_flight(problem, path_flight_plan(problem, result.path.xs, result.path.ys), vehicle)
             flown_curve = evaluator.looks_curve(flight.looks)
         scenarios = scenario_report(evaluator, flight.looks)
-    return Plan(problem, frame, result, vehicle, flight, flown_curve, fixed if fixed is not None and len(fixed) else None,
-                scenarios)
+    return Plan(problem, frame, result, vehicle, flight, flown_curve,
+                fixed if fixed is not None and len(fixed) else None, scenarios)

@@ -212,7 +212,8 @@ def test_unreachable_separation_is_refused():
 #: fleets whose conflict every plan has (pde_search.fleet.timeline.unavoidable_conflict): the field, words
 UNAVOIDABLE = [
     # one launch point, the second take-off 6 s later: vehicle 0 has flown 0.8 s of its first leg
-    (FleetSpec((FleetVehicle((10, 10)), FleetVehicle((10, 10), takeoff_delay_s=6.0)), Deconfliction(min_separation_m=10.0)),
+    (FleetSpec((FleetVehicle((10, 10)), FleetVehicle((10, 10), takeoff_delay_s=6.0)),
+               Deconfliction(min_separation_m=10.0)),
      "fleet.vehicles[1].takeoff_delay_s", "can be at most"),
     # one launch point at 60 m, 30 s apart: each descent takes 86 s, no order of landings fits
     (FleetSpec((FleetVehicle((10, 10), altitude_m=60), FleetVehicle((12, 10), altitude_m=60, takeoff_delay_s=30.0)),
@@ -393,11 +394,11 @@ def test_cli_plans_the_fleet_of_a_request(tmp_path, capsys):
 
 
 def test_fleet_document_and_vehicle_documents(mixed_plan):
+    import dataclasses
+
     from pde_search.fleet.geojson import fleet_geojson, vehicle_document
     from pde_search.flight.mission import build_mission
     from pde_search.presets import get_preset
-
-    import dataclasses
 
     plan = dataclasses.replace(mixed_plan, frame=get_preset("experiment").frame)
     doc = fleet_geojson(plan)
@@ -413,7 +414,8 @@ def test_fleet_document_and_vehicle_documents(mixed_plan):
         vdoc = vehicle_document(doc, v.index)
         assert vdoc["plan"]["name"] == v.name
         assert abs(vdoc["plan"]["detection_probability"] - v.standalone) < TOL
-        assert len([f for f in vdoc["features"] if f["properties"]["kind"] == "waypoint"]) == len(v.flight.plan.legs) + 1
+        waypoints = [f for f in vdoc["features"] if f["properties"]["kind"] == "waypoint"]
+        assert len(waypoints) == len(v.flight.plan.legs) + 1
         assert len(build_mission(vdoc, autopilot=v.vehicle.autopilot if v.vehicle.autopilot == "px4" else "ardupilot"))
     with pytest.raises(InvalidParameter):
         vehicle_document(doc, 3)

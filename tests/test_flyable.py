@@ -11,7 +11,6 @@
 - On scenario 1 at a small budget (3 seeds) the default beats random legs, the IAMSAR patterns
   (as the paper flies them and as legs) and the paper's PDE, in flight.
 """
-import math
 
 import numpy as np
 import pytest

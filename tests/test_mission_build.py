@@ -123,7 +123,8 @@ def test_ardupilot_layout(doc):
     capture = items[2]  # every camera, every dt seconds, until stopped
     assert (capture.param1, capture.param2, capture.param3) == (0.0, doc["plan"]["problem"]["dt_s"], 0.0)
     mount = items[4]
-    assert (mount.param1, mount.param2, mount.param3, mount.z) == (-60.0, 0.0, 0.0, mav.MAV_MOUNT_MODE_MAVLINK_TARGETING)
+    assert (mount.param1, mount.param2, mount.param3, mount.z) == (-60.0, 0.0, 0.0,
+                                                                   mav.MAV_MOUNT_MODE_MAVLINK_TARGETING)
     assert mav.MAV_CMD_CONDITION_YAW not in commands(items)  # legs face their next waypoint
 
 

@@ -12,14 +12,22 @@ from mavsdk import Autopilot
 from pymavlink import mavwp
 from pymavlink.dialects.v20 import common as mav
 
-from mavsdk_peer import FakeHeartbeat, MavsdkAutopilot, assert_same_items, free_udp_port, mavsdk_ground_station, same_float
 from pde_search import cli
 from pde_search.errors import InvalidParameter
 from pde_search.flight.export import FILE_FRAME, MEDIA_TYPES, render
-from pde_search.geojson import plan_geojson
 from pde_search.flight.mission import MAV_FRAME_GLOBAL_INT, MissionItem, build_fence, build_mission, degE7, mission_spec
+from pde_search.geojson import plan_geojson
 from pde_search.planner import make_plan
 from pde_search.presets import get_preset
+
+from mavsdk_peer import (
+    FakeHeartbeat,
+    MavsdkAutopilot,
+    assert_same_items,
+    free_udp_port,
+    mavsdk_ground_station,
+    same_float,
+)
 
 KML = "{http://www.opengis.net/kml/2.2}"
 
@@ -65,7 +73,8 @@ def test_qgc_plan_structure(doc):
     plan = json.loads(content)
     assert (plan["fileType"], plan["version"]) == ("Plan", 1) and plan["groundStation"]
     m = plan["mission"]
-    assert m["version"] == 2 and m["firmwareType"] == mav.MAV_AUTOPILOT_PX4 and m["vehicleType"] == mav.MAV_TYPE_QUADROTOR
+    assert m["version"] == 2 and m["firmwareType"] == mav.MAV_AUTOPILOT_PX4
+    assert m["vehicleType"] == mav.MAV_TYPE_QUADROTOR
     assert m["cruiseSpeed"] > 0 and m["hoverSpeed"] > 0
     lon0, lat0 = waypoint_features(doc)[0]["geometry"]["coordinates"]
     assert m["plannedHomePosition"][:2] == [degE7(lat0) / 1e7, degE7(lon0) / 1e7] and len(m["plannedHomePosition"]) == 3
@@ -157,7 +166,8 @@ def test_waypoints_through_pymavlink_loader(doc, tmp_path, autopilot):
         w = loader.wp(i)
         assert (w.seq, w.frame, w.command, w.current, w.autocontinue) == (it.seq, it.frame, it.command, it.current,
                                                                           it.autocontinue)
-        for a, b in zip((w.param1, w.param2, w.param3, w.param4, w.z), (it.param1, it.param2, it.param3, it.param4, it.z)):
+        for a, b in zip((w.param1, w.param2, w.param3, w.param4, w.z),
+                        (it.param1, it.param2, it.param3, it.param4, it.z)):
             assert same_float(a, b) or abs(a - b) < 1e-6, (i, a, b)
         if it.frame == mav.MAV_FRAME_MISSION:
             assert (w.x, w.y) == (it.x, it.y)
@@ -250,5 +260,6 @@ def test_render_errors_name_the_field(doc):
 def test_no_nan_leaks_into_json(doc):
     text = render(doc, "plan")[0]
     assert "NaN" not in text
-    gimbal = [j for j in json.loads(text)["mission"]["items"] if j["command"] == mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW][0]
+    items = json.loads(text)["mission"]["items"]
+    gimbal = [j for j in items if j["command"] == mav.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW][0]
     assert gimbal["params"][2] is None and gimbal["params"][3] is None  # QGC writes NaN as null

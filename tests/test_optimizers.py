@@ -13,6 +13,8 @@ import pytest
 
 from pde_search import cli
 from pde_search.model.fitness import FastEvaluator
+from pde_search.model.path import Path, gene_bounds
+from pde_search.model.reference import reference_curve
 from pde_search.optimizers import ALGORITHMS, Cancelled, get_optimizer
 from pde_search.optimizers.de import CartesianDE, cartesian_to_polar, polar_to_cartesian
 from pde_search.optimizers.gsk import GSK
@@ -23,10 +25,8 @@ from pde_search.optimizers.patterns import (
     parallel_track_polyline,
     polyline_genes,
 )
-from pde_search.model.path import Path, gene_bounds
 from pde_search.planner import make_plan
 from pde_search.presets import get_preset
-from pde_search.model.reference import reference_curve
 
 NEW = ["de", "pso", "ga", "gwo", "gsk", "parallel_track", "expanding_square"]
 SEEDED = {"pde_seeded"}  # PDE started from the best pattern paths (tests/test_seeded.py)

@@ -8,7 +8,6 @@ def fleet_document(problem, frame, fleet: dict, *, population: int, iterations: 
     """Plan the fleet of a plan's ``spec["fleet"]`` and return its GeoJSON document."""
     from pde_search.fleet import plan_fleet, spec_from_dict
     from pde_search.fleet.geojson import fleet_geojson
-
     from pde_search.optimizers import Progress
 
     def progress(p: Progress) -> None:  # the plan's progress counts `iterations`: the fleet's passes scaled to it

@@ -170,13 +170,13 @@ class Worker:
     # ----------------------------------------------------------------- job
     def run_job(self, job: queue.ClaimedJob) -> str | None:
         from pde_search.errors import InvalidParameter
-        from pde_search.geo import LocalFrame
         from pde_search.flight.vehicle import vehicle_from_spec
+        from pde_search.geo import LocalFrame
         from pde_search.geojson import plan_geojson, plan_summary
-        from pde_search.optimizers import Cancelled
-        from pde_search.planner import make_plan
         from pde_search.model.looks import Looks
         from pde_search.model.problem import Problem
+        from pde_search.optimizers import Cancelled
+        from pde_search.planner import make_plan
         from pde_search.sortie_geojson import add_search, search_summary
 
         s = self.settings

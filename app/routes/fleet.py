@@ -22,7 +22,6 @@ import json
 
 from fastapi import APIRouter, Depends, HTTPException, Path
 from fastapi.responses import JSONResponse, Response
-
 from pydantic import Field
 
 from pde_search.fleet.geojson import is_fleet, vehicle_document

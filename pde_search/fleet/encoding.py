@@ -23,8 +23,7 @@ import numpy as np
 from ..model.fitness import CHUNK, chunks_one_at_a_time
 from ..model.sweep import new_workspace
 from ..optimizers.flyable import FlyablePDE
-from ..optimizers.legs import (LegEncoding, flown_looks_j, flown_route, photo_times, route_scratch,
-                               thread_route)
+from ..optimizers.legs import LegEncoding, flown_looks_j, flown_route, photo_times, route_scratch, thread_route
 from .timeline import MISSION_TAIL_S, Timeline, fill_track, fine_track, pair_conflict
 
 #: tolerance (m) the kernel adds to the required distance, so that rounding between the

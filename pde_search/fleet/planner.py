@@ -43,13 +43,22 @@ from ..model.fitness import FastEvaluator
 from ..model.looks import Looks
 from ..model.problem import Problem
 from ..optimizers import Progress
-from ..planner import numba_threads
 from ..optimizers.legs import LegEncoding
+from ..planner import numba_threads
 from .encoding import Constraint, FleetFlyablePDE
 from .joint import JointEncoding, JointPDE
 from .spec import FleetSpec, vehicle_problem
-from .timeline import (SeparationReport, Timeline, climb_track, pair_conflict, required_m, separation_report,
-                       time_grid, track_of, unavoidable_conflict)
+from .timeline import (
+    SeparationReport,
+    Timeline,
+    climb_track,
+    pair_conflict,
+    required_m,
+    separation_report,
+    time_grid,
+    track_of,
+    unavoidable_conflict,
+)
 
 
 @dataclass

@@ -68,7 +68,8 @@ Arguments of :func:`fly` (n legs, m samples):
 WPNAV_SPEED). ``hold`` (n): hold time at the end of leg i (s; ArduPilot keeps whole seconds).
 ``yaw_mode`` (n, int64): 0 the autopilot's WP_YAW_BEHAVIOR; CONDITION_YAW to the absolute
 heading ``yaw_arg[i]`` (rad): 1 the short way, 3 counter-clockwise, 4 clockwise; 2
-CONDITION_YAW by the relative angle ``yaw_arg[i]`` (rad, >0 counter-clockwise). ``yaw_rate`` (n): the command's rate (rad/s, 0 = ATC_SLEW_YAW).
+CONDITION_YAW by the relative angle ``yaw_arg[i]`` (rad, >0 counter-clockwise). ``yaw_rate`` (n): the command's
+rate (rad/s, 0 = ATC_SLEW_YAW).
 ``psi0``: heading at t0 (rad). ``params``: :meth:`pde_search.flight.vehicle.ArduCopter.to_array`.
 ``t`` (m): sample times (s from t0, ascending is fastest; any order works).
 Outputs (filled): ``out_x, out_y`` (m), ``out_psi`` (rad, wrapped to (-pi, pi]),

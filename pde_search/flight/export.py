@@ -44,7 +44,6 @@ from .mission import (
     MAV_CMD_NAV_WAYPOINT,
     MAV_FRAME_GLOBAL_INT,
     MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-    MAV_FRAME_MISSION,
     MissionItem,
     MissionSpec,
     build_mission,

@@ -19,7 +19,6 @@ from ..model.looks import Looks
 from .trajectory import FlightPlan, Trajectory, predict
 from .vehicle import ArduCopter, Vehicle
 
-
 #: climb rate to the mission altitude after take-off (m/s): ArduCopter's WPNAV_SPEED_UP default
 #: (250 cm/s) and PX4's MPC_Z_V_AUTO_UP default (3 m/s); no log here covers a take-off, so the
 #: climb time is an estimate: altitude / rate + TAKEOFF_SETTLE_S

@@ -205,7 +205,8 @@ class ArduCopter:
         if rate_caps:
             jerk = min(jerk, *rate_caps)
         snap = jerk * math.pi / (2.0 * max(self.ATC_INPUT_TC, 0.1))
-        accel_caps = [math.radians(a / 100.0) * GRAVITY_MSS for a in (self.ATC_ACCEL_R_MAX, self.ATC_ACCEL_P_MAX) if a > 0]
+        accel_caps = [math.radians(a / 100.0) * GRAVITY_MSS
+                      for a in (self.ATC_ACCEL_R_MAX, self.ATC_ACCEL_P_MAX) if a > 0]
         if accel_caps:
             snap = min(snap, *accel_caps)
         return jerk, 0.5 * snap

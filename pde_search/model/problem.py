@@ -8,8 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields, replace
 
-from .camera import Camera, detection_probability, footprint_shape
 from ..errors import InvalidParameter
+from .camera import Camera, detection_probability, footprint_shape
 
 #: Largest number of looks a problem may have (a sanity bound, not a physical one).
 MAX_LOOKS = 2000

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from ..errors import InvalidParameter
-from .base import Cancelled, OptimizeResult, Optimizer, Progress
+from .base import Cancelled, Optimizer, OptimizeResult, Progress
 from .de import CartesianDE
 from .flyable import FlyablePDE
 from .ga import GA
@@ -29,6 +29,6 @@ def get_optimizer(name: str) -> type[Optimizer]:
 
 
 __all__ = [
-    "ALGORITHMS", "Cancelled", "ExpandingSquare", "FlyablePDE", "OptimizeResult", "Optimizer", "ParallelTrack", "PatternSeededPDE",
-    "PolarDE", "Progress", "get_optimizer",
+    "ALGORITHMS", "Cancelled", "ExpandingSquare", "FlyablePDE", "OptimizeResult", "Optimizer", "ParallelTrack",
+    "PatternSeededPDE", "PolarDE", "Progress", "get_optimizer",
 ]

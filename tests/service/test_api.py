@@ -169,7 +169,8 @@ def test_record_upload_is_listed_on_the_plan(client):
 
 def test_shared_dependencies(sqlite_url):
     """get_finished_plan_geojson / require_token / get_settings as another router uses them."""
-    settings = settings_for(sqlite_url, api_token="tok", vehicles="solo=udpout:192.168.1.10:14550; sitl=udpin:127.0.0.1:14551")
+    settings = settings_for(sqlite_url, api_token="tok",
+                            vehicles="solo=udpout:192.168.1.10:14550; sitl=udpin:127.0.0.1:14551")
     app = create_app(settings)
     router = APIRouter()
 

@@ -4,9 +4,8 @@ files; bad fleets are 422s naming the field and store nothing."""
 from __future__ import annotations
 
 import json
-import time
-
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -229,8 +228,9 @@ def test_fleet_refuses_a_coarse_grid(client):
 
 
 def test_the_documented_fleet_request_is_accepted(client):
-    from .conftest import REPO
     import re
+
+    from .conftest import REPO
 
     doc = (REPO / "docs" / "fleet.md").read_text()
     body = json.loads(re.findall(r"```json\n(.*?)```", doc, re.S)[0])

@@ -12,12 +12,11 @@ import pytest
 from mavsdk.plugins.mission_raw_server import MissionRawServerResult
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the MAVLink peers
-from mavsdk_peer import MavsdkAutopilot  # noqa: E402
-
 from .conftest import clean_env  # noqa: E402
 from .test_fleet_api import fleet_request  # noqa: E402
 from .test_page import TOKEN, browser, signed_in_page  # noqa: E402,F401
 from .test_serve import serve_healthy  # noqa: E402
+from mavsdk_peer import MavsdkAutopilot  # noqa: E402
 
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 

@@ -16,10 +16,10 @@ from pymavlink import mavwp
 from pymavlink.dialects.v20 import common as mav
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the MAVLink peers
-from mavsdk_peer import MavsdkAutopilot, assert_same_items, free_udp_port, mavsdk_ground_station  # noqa: E402
-
 from pde_search.flight.export import FILE_FRAME  # noqa: E402
 from pde_search.flight.mission import build_fence, build_mission, mission_spec  # noqa: E402
+
+from mavsdk_peer import MavsdkAutopilot, assert_same_items, free_udp_port, mavsdk_ground_station  # noqa: E402
 
 TOKEN = "s3cret-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -144,8 +144,8 @@ def test_upload_errors(service):
                 {"vehicle": "sitl", "device": "/dev/ttyACM0"}):
         r = client.post(url, json=bad, headers=AUTH)
         assert r.status_code == 422, r.text
-        assert r.json()["detail"] and {tuple(e["loc"][-1:]) for e in r.json()["detail"]} <= {("connection",), ("address",), ("port",),
-                                                                       ("device",)}
+        locs = {tuple(e["loc"][-1:]) for e in r.json()["detail"]}
+        assert r.json()["detail"] and locs <= {("connection",), ("address",), ("port",), ("device",)}
     r = client.post(url, json={"vehicle": "udpout:127.0.0.1:14550"}, headers=AUTH)
     assert r.status_code == 404  # a connection string is not a vehicle name
     r = client.post(url, json={"vehicle": "sitl", "autopilot": "inav"}, headers=AUTH)

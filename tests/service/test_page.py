@@ -25,13 +25,12 @@ import pytest
 from mavsdk.plugins.mission_raw_server import MissionRawServerResult
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the MAVLink peers
-from mavsdk_peer import MavsdkAutopilot, assert_same_items, mavsdk_ground_station  # noqa: E402
-
 from pde_search.flight.export import FILE_FRAME  # noqa: E402
 from pde_search.flight.mission import build_mission  # noqa: E402
 
 from .conftest import clean_env  # noqa: E402
 from .test_serve import serve_healthy  # noqa: E402
+from mavsdk_peer import MavsdkAutopilot, assert_same_items, mavsdk_ground_station  # noqa: E402
 
 CHROMIUM = os.environ.get("PDE_TEST_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",

@@ -186,7 +186,8 @@ def test_request_errors_name_the_field(client):
     r = client.post("/searches", json={"scenario": "experiment"})
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "last_seen"]
     custom = {"last_seen": LAST_SEEN, "last_known": LKP,
-              "search_area": {"center": LKP, "width_m": 100, "height_m": 100}, "target": {"speed_mps": 0.5, "course_deg": 0}}
+              "search_area": {"center": LKP, "width_m": 100, "height_m": 100},
+              "target": {"speed_mps": 0.5, "course_deg": 0}}
     r = client.post("/searches", json={**custom, "last_known": {"lat": 21.06, "lon": 105.7764591}})
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "last_known"]
     assert "north of the search area" in r.json()["detail"][0]["msg"]

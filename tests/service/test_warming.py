@@ -63,7 +63,7 @@ def test_a_warming_worker_is_reported_until_a_worker_is_ready(start_api, start_w
     assert ready_s < 30, f"a worker with a warm cache took {ready_s:.1f} s to be ready"
 
 
-def test_the_map_page_says_the_planner_warms_up(browser, start_api, start_worker, sqlite_url, tmp_path):
+def test_the_map_page_says_the_planner_warms_up(browser, start_api, start_worker, sqlite_url, tmp_path):  # noqa: F811
     """The page in a real browser (tests/service/test_page.py's Chromium): the header badge and a queued plan's
     progress line say "planner warming up" while the only worker compiles; once a worker is ready the plan runs."""
     from .test_page import VIEWPORT, fill, place_search
