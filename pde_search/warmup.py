@@ -107,6 +107,19 @@ def _plan(algorithm: str):
     return run
 
 
+def _mixture(threads):
+    """A mixture target (two drift scenarios) planned by the default planner: its per-scenario kernel."""
+    from .model.problem import Scenario
+    from .planner import make_plan
+    from .presets import get_preset
+
+    preset = get_preset("experiment")
+    problem = preset.problem(cell_m=4.0)
+    sigma = problem.sigma_m
+    problem = problem.with_scenarios((Scenario(0.5, sigma, (0.0, 0.0)), Scenario(0.5, sigma, (0.3, 0.0))))
+    make_plan(problem, preset.frame, algorithm="flyable_pde", population=4, iterations=1, seed=0, threads=threads)
+
+
 def _searches(threads):
     """A search's kernels: the outlook of a next sortie, the posterior heat map."""
     from .model.posterior import posterior_heat_map, sortie_outlook
@@ -174,6 +187,7 @@ TASKS = (
     Task("flyable", "default planner (flyable_pde)", _plan("flyable_pde"), after=("routes",)),
     Task("fleet_sep", "fleet separation check", _fleet_kernel("sep"), after=("routes",), parallel_only=True),
     Task("fleet_joint", "fleet joint check", _fleet_kernel("joint"), after=("routes",), parallel_only=True),
+    Task("mixture", "mixture target (scenarios)", _mixture, after=("flyable",)),
     Task("paper", "paper's planner (pde)", _plan("pde")),
     Task("searches", "search outlook and heat map", _searches, after=("paper",)),
     Task("fleet", "fleet planner", _fleet, after=("flyable", "fleet_sep", "fleet_joint")),
