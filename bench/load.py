@@ -69,17 +69,20 @@ class Service:
         self.log = open(self.dir / "serve.log", "wb")
         self.proc = subprocess.Popen(pde_search() + ["serve", "--port", str(self.port)], cwd=self.dir, env=env,
                                      stdout=self.log, stderr=subprocess.STDOUT)
-        deadline = time.monotonic() + 120
+        started = time.monotonic()
         while True:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"pde-search serve exited: {(self.dir / 'serve.log').read_text()[-2000:]}")
+            warming = False
             try:
-                if httpx.get(self.base + "/healthz", timeout=5).status_code == 200:
+                r = httpx.get(self.base + "/healthz", timeout=5)
+                if r.status_code == 200:
                     break
-            except httpx.TransportError:
+                warming = r.json().get("status") == "starting"  # a worker compiling its kernels: wait for it
+            except (httpx.TransportError, ValueError):
                 pass
-            if time.monotonic() > deadline:
-                raise RuntimeError("pde-search serve did not become healthy in 120 s")
+            if time.monotonic() - started > (900 if warming else 120):
+                raise RuntimeError(f"pde-search serve did not become healthy in {time.monotonic() - started:.0f} s")
             time.sleep(0.3)
 
     def stop(self) -> None:
