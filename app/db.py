@@ -256,12 +256,6 @@ def head_revision() -> str:
     return head
 
 
-def check_database(engine: Engine) -> None:
-    """Raise when the database cannot answer a trivial query."""
-    with engine.connect() as conn:
-        conn.execute(text("SELECT 1"))
-
-
 def database_label(url: str) -> str:
     u = make_url(url)
     return u.render_as_string(hide_password=True) if u.get_backend_name() != "sqlite" else \

@@ -79,7 +79,7 @@ Why this layout (from the autopilots' sources and documentation):
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 
 from ..errors import InvalidParameter
 from .paths import turns
@@ -495,11 +495,6 @@ def build_fence(doc: dict, *, spec: MissionSpec | None = None) -> list[MissionIt
     rows = [(MAV_FRAME_GLOBAL, MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, float(n), 0.0, 0.0, 0.0,
              degE7(lat), degE7(lon), 0.0) for lat, lon in spec.fence]
     return _items(rows, MAV_MISSION_TYPE_FENCE)
-
-
-def renumber(items: list[MissionItem], start: int = 0) -> list[MissionItem]:
-    """The same items with seq start, start+1, ... (and current on the first)."""
-    return [replace(it, seq=start + i, current=1 if i == 0 else 0) for i, it in enumerate(items)]
 
 
 def home_position(doc: dict) -> tuple[float, float]:

@@ -145,10 +145,6 @@ class MixtureEvaluator:
         return self._stacked
 
 
-def is_mixture(evaluator) -> bool:
-    return isinstance(evaluator, MixtureEvaluator)
-
-
 # ------------------------------------------------------------------ what the search found out
 def scenario_report(evaluator, looks: Looks) -> list[dict] | None:
     """Per scenario, what ``looks`` (a sortie, after the evaluator's fixed looks A) found out; None for a
