@@ -220,7 +220,35 @@ function onAreaEnd(e) {
 }
 
 // what the form says, on the map (before planning)
+/* The wind arrow beside the wind fields: it points where the wind blows to (a wind from 90 degrees, the
+ * east, blows west), hidden in calm air. */
+function drawWind() {
+  const speed = num("wind.speed_mps"), from = num("wind.from_deg"), arrow = $("#wind-arrow");
+  arrow.hidden = !(speed > 0);
+  arrow.style.transform = `rotate(${isFinite(from) ? from : 0}deg)`;
+  arrow.dataset.fromDeg = isFinite(from) ? String(from) : "0";
+}
+
+/* What the plan says of its wind (plan.wind: the wind it was made for, each leg's modelled ground speed)
+ * and of its flight model (plan.vehicle.validated: false for PX4, whose model no flight has checked). */
+function showWind(p) {
+  const box = $("#wind-note"), w = p.wind, v = p.vehicle || {};
+  const parts = [];
+  if (w && w.speed_mps > 0) {
+    const speeds = (w.legs || []).map((l) => l.ground_speed_mps).filter((s) => s !== null && s !== undefined);
+    const range = speeds.length ? `${Math.min(...speeds).toFixed(1)}-${Math.max(...speeds).toFixed(1)} m/s` : "";
+    parts.push(`Planned for a wind of ${w.speed_mps} m/s from ${w.from_deg}°` +
+      (w.gust_mps > 0 ? ` (gusts +${w.gust_mps} m/s)` : "") +
+      (range ? `: legs flown at ${range} over the ground.` : "."));
+  }
+  if (v.validated === false) parts.push(`The ${v.autopilot} flight model is not validated against flights: ` +
+    "this plan's J is the model's prediction, unchecked.");
+  box.textContent = parts.join(" ");
+  box.hidden = parts.length === 0;
+}
+
 function drawForm() {
+  drawWind();
   formLayer.clearLayers();
   const lat = num("search_area.center.lat"), lon = num("search_area.center.lon");
   const w = num("search_area.width_m"), h = num("search_area.height_m");
@@ -516,6 +544,7 @@ function showSummary(doc) {
     (p.search ? ` Sortie ${p.search.sortie} of a search: conditional J ${p.search.conditional_detection_probability.toFixed(4)}` +
       ` (given the earlier sorties found nothing), P(found) after it ${p.search.cumulative_detection_probability.toFixed(4)},` +
       ` P(undetected) ${p.search.p_undetected.toFixed(4)}; the heat map is the posterior.` : "");
+  showWind(p);
   drawChart(p.cumulative_detection);
   $("#uploads").hidden = state.vehicles.length === 0;
   showFleet(doc);
@@ -724,6 +753,7 @@ async function init() {
   $$(".mode").forEach((b) => (b.onclick = () => setMode(state.mode === b.dataset.mode ? null : b.dataset.mode)));
   form.addEventListener("submit", submitPlan);
   form.addEventListener("change", (e) => { if (e.target.dataset.path) drawForm(); });
+  form.addEventListener("input", (e) => { if ((e.target.dataset.path || "").startsWith("wind.")) drawWind(); });
   $("#cancel-button").onclick = cancelPlan;
   $$("[data-download]").forEach((b) => (b.onclick = () => download(b.dataset.download)));
   $("#fleet-upload").onclick = uploadFleet;

@@ -274,6 +274,35 @@ def test_plan_on_the_map_in_a_real_browser(browser, server, vehicle, tmp_path):
     page.context.close()
 
 
+def test_a_plan_for_the_wind_from_the_page(browser, server):
+    """The wind fields (issue 22): the arrow turns to where the wind blows, the request carries the wind,
+    and the result says what wind the plan was made for and the legs' ground speeds (the GeoJSON's)."""
+    page, requests, errors = signed_in_page(browser, server)
+    assert page.locator("#wind-arrow").is_hidden()  # calm by default
+    place_search(page)
+    fill(page, uav__altitude_m=12, wind__speed_mps=3, wind__from_deg=90, looks=12, optimizer__population=12,
+         optimizer__iterations=3, optimizer__seed=2)
+    assert page.locator("#wind-arrow").is_visible()
+    assert page.evaluate("getComputedStyle(document.querySelector('#wind-arrow')).transform") != "none"
+    assert page.get_attribute("#wind-arrow", "data-from-deg") == "90"
+    page.click("#plan-button")
+    page.wait_for_selector("#result-status.succeeded", timeout=120000)
+    page.wait_for_selector("#wind-note:not([hidden])")
+    plan_id = page.evaluate("window.pde.planId")
+    api = httpx.Client(base_url=server, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30)
+    assert api.get(f"/plans/{plan_id}").json()["request"]["wind"] == {"speed_mps": 3, "from_deg": 90, "gust_mps": 0}
+    wind = api.get(f"/plans/{plan_id}.geojson").json()["plan"]["wind"]
+    speeds = [leg["ground_speed_mps"] for leg in wind["legs"] if leg["ground_speed_mps"] is not None]
+    note = page.inner_text("#wind-note")
+    assert note.startswith("Planned for a wind of 3 m/s from 90°"), note
+    assert f"{min(speeds):.1f}-{max(speeds):.1f} m/s over the ground" in note, (note, speeds)
+    # back to calm: the arrow goes, and a calm plan says nothing of wind
+    fill(page, wind__speed_mps="")
+    assert page.locator("#wind-arrow").is_hidden()
+    assert errors == [] and requests.foreign == []
+    page.context.close()
+
+
 def test_api_docs_load_offline(browser, server):
     page = browser.new_page()
     requests = Requests(page, server)
