@@ -14,6 +14,10 @@ both flight models use:
   the Makefile and the Docker build): tasks start as soon as the kernels they link are in
   the cache, so the two halves of the work run on two cores.
 
+Which tasks run is the job kinds' say (:mod:`pde_search.jobs`: each kind registers the tasks
+that compile its kernels; a warm-up runs those of every registered kind, in :data:`TASKS`
+order, unless given ``kinds``).
+
 Progress counts *kernels*: the non-inlined ``@njit`` functions of the package's modules
 that a plan can call (:func:`kernel_names`), each done once compiled or loaded.
 tests/test_warmup.py checks that the tasks leave none of them uncompiled.
@@ -257,15 +261,26 @@ class _CompileCounter:
 
 
 # ------------------------------------------------------------------------- running
-def _order(parallel: bool) -> list[Task]:
-    tasks = [t for t in TASKS if parallel or not t.parallel_only]
+def _order(parallel: bool, kinds: list[str] | tuple[str, ...] | None = None) -> list[Task]:
+    """The tasks the job ``kinds`` need (:func:`pde_search.jobs.warm_up_tasks`; None: every registered
+    kind), in :data:`TASKS` order, without the split-only ones unless ``parallel``."""
+    from .jobs import warm_up_tasks
+
+    wanted = warm_up_tasks(kinds)
+    unknown = wanted - {t.name for t in TASKS}
+    if unknown:
+        raise ValueError(f"job kinds name warm-up tasks that do not exist: {', '.join(sorted(unknown))}")
+    tasks = [t for t in TASKS if t.name in wanted and (parallel or not t.parallel_only)]
     names = {t.name for t in tasks}
     return [Task(t.name, t.label, t.run, tuple(a for a in t.after if a in names), t.parallel_only) for t in tasks]
 
 
-def warm_up(*, jobs: int = 1, threads: int = 1, progress: Callable[[Progress], None] | None = None) -> Report:
+def warm_up(*, jobs: int = 1, threads: int = 1, progress: Callable[[Progress], None] | None = None,
+            kinds: list[str] | tuple[str, ...] | None = None) -> Report:
     """Compile (or load) every kernel; ``jobs`` > 1: in that many child processes (the kernels then
-    are in the cache, not in this process). ``progress`` is called as kernels get done."""
+    are in the cache, not in this process). ``progress`` is called as kernels get done. ``kinds``:
+    the job kinds (:mod:`pde_search.jobs`) whose tasks run (None: every registered kind; the total
+    still counts every kernel, so a warm-up of some kinds reports the others' kernels missing)."""
     t0 = time.perf_counter()
     total_names = kernel_names()
     done: set[str] = set()
@@ -286,7 +301,7 @@ def warm_up(*, jobs: int = 1, threads: int = 1, progress: Callable[[Progress], N
 
         counter = _CompileCounter(on_compiled)
         try:
-            for task in _order(parallel=False):
+            for task in _order(parallel=False, kinds=kinds):
                 task_label[0] = task.label
                 _trace(f"start {task.name}")
                 task.run(threads)
@@ -296,7 +311,7 @@ def warm_up(*, jobs: int = 1, threads: int = 1, progress: Callable[[Progress], N
             counter.close()
         done.update(cached_kernels())
     else:
-        _run_parallel(jobs, threads, done, compiled, task_label, report)
+        _run_parallel(jobs, threads, done, compiled, task_label, report, kinds)
     task_label[0] = ""
     report(finished=True)
     return Report(len(total_names), len(done & total_names), len(compiled), time.perf_counter() - t0,
@@ -325,14 +340,14 @@ def _trace(text: str) -> None:
         print(f"warm-up {time.perf_counter() - _T0:7.1f} s: {text}", file=sys.stderr, flush=True)
 
 
-def _run_parallel(jobs, threads, done, compiled, task_label, report) -> None:
+def _run_parallel(jobs, threads, done, compiled, task_label, report, kinds=None) -> None:
     import multiprocessing as mp
     import queue as queue_mod
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ctx = mp.get_context("spawn")  # no fork of a process that imported numba
     events = ctx.Queue()
-    tasks = _order(parallel=True)
+    tasks = _order(parallel=True, kinds=kinds)
     finished: set[str] = set()
     running: dict = {}
 
