@@ -72,6 +72,9 @@ class PlanRow(Base):
     #: the planning context besides the problem: {"vehicle": {"autopilot", "params"}} (migration 0002;
     #: None on plans created before it: the default vehicle)
     spec: Mapped[dict | None] = mapped_column(JSON)
+    #: the job's kind, set when the plan is created (migration 0004): "plan" | "sortie" | "fleet", a name
+    #: registered in :mod:`pde_search.jobs` that decides how the worker plans it and summarises the result
+    kind: Mapped[str] = mapped_column(String(16), nullable=False)
     algorithm: Mapped[str] = mapped_column(String(64), nullable=False)
     population: Mapped[int] = mapped_column(Integer, nullable=False)
     iterations: Mapped[int] = mapped_column(Integer, nullable=False)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from typing import TYPE_CHECKING
 
-from pde_search import optimizers
+from pde_search import jobs, optimizers
 from pde_search.errors import InvalidParameter
 from pde_search.flight.flown import takeoff_to_first_leg_s
 from pde_search.flight.mission import DEFAULT_MAX_SPEED_MPS
@@ -92,6 +92,12 @@ class JobSpec:
     fleet: dict | None = None
     #: the optimiser's keyword options beyond the budget (:func:`optimizer_options`), e.g. coarse_cell_m
     options: dict = field(default_factory=dict)
+
+    @property
+    def kind(self) -> str:
+        """The plan's job kind (:mod:`pde_search.jobs`, the plans table's ``kind`` column): a fleet with
+        several vehicles, else a single plan."""
+        return jobs.FLEET if self.fleet is not None else jobs.PLAN
 
     def context(self) -> dict:
         """The plan's ``spec`` column: what the worker needs besides the problem."""

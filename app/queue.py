@@ -41,6 +41,8 @@ def new_worker_id() -> str:
 @dataclass(frozen=True)
 class ClaimedJob:
     id: str
+    #: the job's kind (:mod:`pde_search.jobs`: plan, sortie, fleet), which decides how the worker plans it
+    kind: str
     attempt: int
     failures: int
     max_attempts: int
@@ -67,9 +69,9 @@ def claim(Session: sessionmaker[Session], worker_id: str, lease_s: float) -> Cla
             .values(status=RUNNING, attempts=plans.c.attempts + 1, lease_owner=worker_id,
                     lease_expires_at=_lease(now, lease_s), started_at=now, updated_at=now, finished_at=None,
                     progress_iteration=None, progress_best=None, progress_at=None)
-            .returning(plans.c.id, plans.c.attempts, plans.c.failures, plans.c.max_attempts, plans.c.problem,
-                       plans.c.frame, plans.c.spec, plans.c.algorithm, plans.c.population, plans.c.iterations,
-                       plans.c.seed))
+            .returning(plans.c.id, plans.c.kind, plans.c.attempts, plans.c.failures, plans.c.max_attempts,
+                       plans.c.problem, plans.c.frame, plans.c.spec, plans.c.algorithm, plans.c.population,
+                       plans.c.iterations, plans.c.seed))
     with Session() as db:
         row = db.execute(stmt).first()
         if row is None:
@@ -83,7 +85,7 @@ def claim(Session: sessionmaker[Session], worker_id: str, lease_s: float) -> Cla
         db.execute(insert(attempts_t).values(plan_id=row.id, attempt=row.attempts, worker=worker_id, started_at=now,
                                              outcome="running"))
         db.commit()
-    return ClaimedJob(row.id, row.attempts, row.failures, row.max_attempts, row.problem, row.frame, row.spec,
+    return ClaimedJob(row.id, row.kind, row.attempts, row.failures, row.max_attempts, row.problem, row.frame, row.spec,
                       row.algorithm, row.population, row.iterations, row.seed)
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pde_search import jobs
 from pde_search.errors import InvalidParameter
 from pde_search.flight.logs.clock import MAX_UTC_S, MIN_UTC_S, iso_utc
 from pde_search.geo import LocalFrame
@@ -63,6 +64,10 @@ class SortieJobSpec(JobSpec):
 
     fixed: Looks = field(default_factory=Looks.empty)
     search: dict = field(default_factory=dict)
+
+    @property
+    def kind(self) -> str:
+        return jobs.SORTIE
 
     def context(self) -> dict:
         return {**super().context(), "fixed": self.fixed.to_dict(), "search": self.search}

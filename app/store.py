@@ -64,7 +64,7 @@ def create_plan(db: Session, spec: JobSpec, *, max_attempts: int, commit: bool =
     """Queue a plan; ``commit=False`` leaves the transaction open (a sortie is written with its plan)."""
     now = utcnow()
     row = PlanRow(
-        id=new_plan_id(), name=spec.name, status=QUEUED, created_at=now, updated_at=now,
+        id=new_plan_id(), kind=spec.kind, name=spec.name, status=QUEUED, created_at=now, updated_at=now,
         request=spec.request, problem=spec.problem.to_dict(), frame=spec.frame.to_dict(), spec=spec.context(),
         algorithm=spec.algorithm, population=spec.population, iterations=spec.iterations, seed=spec.seed,
         attempts=0, failures=0, max_attempts=max_attempts, cancel_requested=False,

@@ -213,11 +213,12 @@ def job_from_request(req) -> object:
         raise RequestErrors([(_field(e["loc"]), e["msg"]) for e in exc.errors]) from None
 
 
-def _plan_until_done_or_interrupted(problem, frame, args, run=None, **kw):
-    """make_plan with Ctrl-C as a cancel: the optimiser stops at the end of the iteration in progress
-    (a KeyboardInterrupt raised inside numba's compiled code would surface as a SystemError)."""
+def _plan_until_done_or_interrupted(args, plan):
+    """``plan(ctx)`` (a job kind's plan, :mod:`pde_search.jobs`) with Ctrl-C as a cancel: the planner stops at
+    the end of the iteration in progress (a KeyboardInterrupt raised inside numba's compiled code would surface
+    as a SystemError); progress on a bar unless --quiet, --threads as the planner's threads."""
+    from .jobs import Context
     from .optimizers import Cancelled
-    from .planner import make_plan
     from .warmup import CompileNotice
 
     stop = threading.Event()
@@ -233,9 +234,7 @@ def _plan_until_done_or_interrupted(problem, frame, args, run=None, **kw):
         with CompileNotice() as notice:  # a first run compiles the planner: say so, then plan
             bar = None if args.quiet else ProgressBar()
             callback = None if bar is None else (lambda p: (notice.planning(), bar(p)))
-            if run is not None:  # another planner (a fleet): run(cancel=..., callback=...)
-                return run(cancel=stop.is_set, callback=callback)
-            return make_plan(problem, frame, cancel=stop.is_set, threads=args.threads, callback=callback, **kw)
+            return plan(Context(callback=callback, cancel=stop.is_set, threads=args.threads))
     except Cancelled:
         raise Interrupted() from None
     except SystemError as exc:  # numba's dispatcher wraps an exception raised while it ran
@@ -271,45 +270,26 @@ def _cmd_plan(args) -> int:
     job = job_from_request(_apply_overrides(req, args))
     label = (f"plan {job.name!r}" if job.name else f"scenario {req['scenario']}" if "scenario" in req else "plan")
 
-    from .geojson import plan_geojson
+    from . import jobs
 
-    after = None
-    if getattr(job, "fleet", None) and args.after:
+    if job.kind == jobs.FLEET and args.after:
         raise InvalidParameter("--after", "a fleet request cannot be a later sortie of a search yet: plan the "
                                           "fleet without --after")
     if len(job.problem.scenarios) > 1 and args.after:
         raise InvalidParameter("--after", "a mixture of scenarios cannot be a later sortie of a search yet: give "
                                           "target.speed_mps with course_deg (docs/model.md section 9)")
-    if getattr(job, "fleet", None):  # the request's fleet member (issue 12): the fleet planner
-        from .fleet import plan_fleet, spec_from_dict
-        from .fleet.geojson import fleet_geojson
+    kind = jobs.get(jobs.SORTIE if args.after else job.kind)  # the request's kind; --after: a later sortie
+    spec = job.context()  # what the service stores in the plan's spec column
+    if args.after:  # a sortie of a search: the earlier sorties' flown looks are its fixed prefix
+        from .search_cli import earlier_sorties, load_after
 
-        def run(cancel, callback):
-            return plan_fleet(job.problem, spec_from_dict(job.fleet["spec"]), frame=job.frame,
-                              population=job.population, iterations=job.iterations, seed=job.seed,
-                              rounds=int(job.fleet.get("rounds", 1)), joint=bool(job.fleet.get("joint", False)),
-                              callback=callback, cancel=cancel, threads=args.threads)
-
-        doc = fleet_geojson(_plan_until_done_or_interrupted(job.problem, job.frame, args, run=run))
-    else:
-        if args.after:  # a sortie of a search: the earlier sorties' flown looks are its fixed prefix
-            from .search_cli import earlier_sorties, load_after
-
-            fixed, earlier = earlier_sorties(load_after(args.after), job.frame)
-        plan = _plan_until_done_or_interrupted(job.problem, job.frame, args, algorithm=job.algorithm,
-                                               population=job.population, iterations=job.iterations, seed=job.seed,
-                                               vehicle=job.vehicle, fixed=fixed if args.after else None,
-                                               **job.options)
-        doc = plan_geojson(plan)
-        if args.after:
-            from .sortie_geojson import add_search
-
-            add_search(doc, plan, sortie=len(earlier) + 1, earlier=earlier)
-            s = doc["plan"]["search"]
-            after = (f"; sortie {s['sortie']}: conditional J={s['conditional_detection_probability']:.6f}, "
-                     f"P(success)={s['cumulative_detection_probability']:.6f}")
+        fixed, earlier = earlier_sorties(load_after(args.after), job.frame)
+        spec.update(fixed=fixed.to_dict(), search={"sortie": len(earlier) + 1, "earlier": earlier})
+    core = jobs.Job(kind.name, job.problem, job.frame, job.algorithm, job.population, job.iterations, job.seed,
+                    spec)
+    doc = _plan_until_done_or_interrupted(args, lambda ctx: kind.plan(core, ctx))
     _write_out(args.out, json.dumps(doc, indent=None if args.compact else 1) + "\n")
-    print(summary_line(label, doc) + (after or "") + f" -> {args.out}", file=sys.stderr)
+    print(summary_line(label, doc) + kind.describe(doc) + f" -> {args.out}", file=sys.stderr)
     return 0
 
 

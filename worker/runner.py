@@ -6,6 +6,9 @@ most every ``progress_interval_s``; its cancel check reads the plan's cancel fla
 most every ``cancel_poll_s`` (so a cancel is noticed at the end of the iteration in
 progress). When the worker is asked to stop (SIGTERM/SIGINT), it stops claiming and
 hands its running plan back to the queue at the end of the current iteration.
+
+How a plan is planned is its kind's (the plans table's ``kind`` column): the worker looks the
+kind up in :mod:`pde_search.jobs` and runs what it registered; it knows no kind itself.
 """
 from __future__ import annotations
 
@@ -43,7 +46,7 @@ class _Run:
 def warm_up_planner(threads: int, progress=None):
     """Load every kernel a worker's plans use from numba's on-disk cache, or compile them into it (a fresh
     install that skipped ``pde-search warm-up``: a minute or two): :func:`pde_search.warmup.warm_up`, in
-    this process. Returns its report."""
+    this process, of every job kind registered in :mod:`pde_search.jobs`. Returns its report."""
     from pde_search.warmup import warm_up
 
     return warm_up(jobs=1, threads=threads, progress=progress)
@@ -169,21 +172,18 @@ class Worker:
 
     # ----------------------------------------------------------------- job
     def run_job(self, job: queue.ClaimedJob) -> str | None:
+        """Run one claimed plan by its kind (the plans table's ``kind`` column, looked up in
+        :mod:`pde_search.jobs`) and record the outcome; returns the plan's new status, or None when
+        the worker no longer owned it."""
+        from pde_search import jobs
         from pde_search.errors import InvalidParameter
-        from pde_search.flight.vehicle import vehicle_from_spec
-        from pde_search.geo import LocalFrame
-        from pde_search.geojson import plan_geojson, plan_summary
-        from pde_search.model.looks import Looks
-        from pde_search.model.problem import Problem
         from pde_search.optimizers import Cancelled
-        from pde_search.planner import make_plan
-        from pde_search.sortie_geojson import add_search, search_summary
 
         s = self.settings
         run = _Run(job)
         self.runs += 1
-        log.info("worker %s: plan %s attempt %d (%s, population %d, %d iterations, seed %d)", self.id, job.id,
-                 job.attempt, job.algorithm, job.population, job.iterations, job.seed)
+        log.info("worker %s: plan %s attempt %d (%s: %s, population %d, %d iterations, seed %d)", self.id, job.id,
+                 job.attempt, job.kind, job.algorithm, job.population, job.iterations, job.seed)
 
         def callback(p) -> None:
             run.iteration, run.best = p.iteration, p.best_fitness
@@ -223,25 +223,9 @@ class Worker:
         t0 = time.perf_counter()
         try:
             try:
-                problem = Problem.from_dict(job.problem)
-                frame = LocalFrame.from_dict(job.frame)
-                vehicle = vehicle_from_spec(**((job.spec or {}).get("vehicle") or {}))
-                if (job.spec or {}).get("fleet"):  # several vehicles (issue 12)
-                    from worker.fleet import fleet_document
-
-                    doc = fleet_document(problem, frame, job.spec["fleet"], population=job.population,
-                                         iterations=job.iterations, seed=job.seed, callback=callback, cancel=cancel,
-                                         threads=self.threads)
-                else:
-                    search = (job.spec or {}).get("search")  # a sortie of a search: its earlier sorties' flown looks
-                    fixed = Looks.from_dict(job.spec["fixed"]) if search else None
-                    plan = make_plan(problem, frame, algorithm=job.algorithm, population=job.population,
-                                     iterations=job.iterations, seed=job.seed, vehicle=vehicle, fixed=fixed,
-                                     callback=callback, cancel=cancel, threads=self.threads,
-                                     **((job.spec or {}).get("optimizer_options") or {}))
-                    doc = plan_geojson(plan)
-                    if search:
-                        add_search(doc, plan, sortie=search["sortie"], earlier=search["earlier"])
+                core = jobs.Job.from_stored(job.kind, job.problem, job.frame, job.spec, algorithm=job.algorithm,
+                                            population=job.population, iterations=job.iterations, seed=job.seed)
+                doc, summary = jobs.run(core, jobs.Context(callback=callback, cancel=cancel, threads=self.threads))
                 text = json.dumps(doc, allow_nan=False, separators=(",", ":"))
             except Cancelled:
                 return self._stopped(run)
@@ -251,9 +235,6 @@ class Worker:
             except Exception as exc:
                 log.exception("worker %s: plan %s attempt %d failed", self.id, job.id, job.attempt)
                 return queue.fail(self.Session, job, self.id, f"{type(exc).__name__}: {exc}", retry=True)
-            summary = plan_summary(doc)
-            if search_summary(doc) is not None:
-                summary["search"] = search_summary(doc)
             if queue.succeed(self.Session, job, self.id, text, summary):
                 log.info("worker %s: plan %s succeeded, J=%.6f in flight in %.2f s", self.id, job.id,
                          summary["detection_probability"],
