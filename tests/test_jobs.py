@@ -50,3 +50,20 @@ def test_a_job_of_a_stored_row_is_the_core_objects():
     assert jobs.Job.from_stored("plan", problem.to_dict(), preset.frame.to_dict(),
                                 {"vehicle": {"autopilot": "px4", "params": {}}}, algorithm="pde", population=4,
                                 iterations=0, seed=3).vehicle().autopilot == "px4"
+
+
+def test_a_fleet_job_reports_progress_in_the_jobs_iterations():
+    """The fleet planner counts its passes (vehicles x rounds, each iterations + 1); the fleet kind scales them
+    to the job's ``iterations``, which is what the queue stores as a plan's progress."""
+    from pde_search.fleet import Deconfliction, FleetSpec, FleetVehicle, spec_to_dict
+    from pde_search.presets import get_preset
+
+    preset = get_preset("experiment")
+    fleet = FleetSpec((FleetVehicle((10.0, 10.0)), FleetVehicle((70.0, 10.0))), Deconfliction(min_separation_m=5.0))
+    job = jobs.Job(jobs.FLEET, preset.problem(cell_m=4.0), preset.frame, "flyable_pde", 4, 3, 0,
+                   {"fleet": {"spec": spec_to_dict(fleet), "rounds": 1}})
+    seen = []
+    doc, summary = jobs.run(job, jobs.Context(callback=seen.append, threads=1))
+    assert seen and all(p.iterations == 3 and 0 <= p.iteration <= 3 for p in seen) and seen[-1].iteration == 3
+    assert [p.iteration for p in seen] == sorted(p.iteration for p in seen)
+    assert doc["plan"]["fleet"]["vehicles"] and summary["detection_probability"] == doc["plan"]["detection_probability"]
