@@ -11,6 +11,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import NoReturn
 
 from .errors import InvalidParameter
 
@@ -619,5 +620,33 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def exit_now(code: int) -> NoReturn:
+    """End the process with ``code`` once the command is done, without the interpreter's teardown.
+
+    A planning process holds ~120,000 objects (numba's typing and code libraries, numpy, pyproj):
+    freeing them one by one and the final garbage collection took 0.15-0.5 s of every ``pde-search
+    plan`` (bench/results/cli_fixed_cost.md), for memory the system takes back at once. The exit
+    handlers still run (``atexit``: logging's flush, weakref finalizers, multiprocessing's joins),
+    then the standard streams are flushed (a failed flush exits 120, as Python's own exit does). With
+    another thread still running, the normal exit, which waits for it."""
+    import atexit
+
+    if threading.active_count() > 1:
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (pde-search ... | head), a closed stream
+            code = code or 120
+    os._exit(code)
+
+
+def run() -> NoReturn:
+    """The ``pde-search`` program (the console script and ``python -m pde_search.cli``): :func:`main` on
+    ``sys.argv``, then :func:`exit_now`. Call :func:`main` to run a command inside a process that goes on."""
+    exit_now(main())
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

@@ -209,3 +209,20 @@ def test_cli_lists_every_registered_algorithm():
     from pde_search.optimizers import ALGORITHMS
 
     assert sorted(ALGORITHM_NAMES) == sorted(ALGORITHMS)
+
+
+def test_the_program_exits_at_once_with_its_output_flushed_and_its_code(tmp_path: Path):
+    """``pde-search`` ends with os._exit after the exit handlers (cli.exit_now): the plan written to a pipe
+    arrives whole, the summary line too, an error still exits 2, and an exit handler still runs."""
+    r = run("plan", "--scenario", "1", "--population", "4", "--iterations", "0", "--seed", "1", "--out", "-",
+            "--quiet", "--compact")
+    assert json.loads(r.stdout)["plan"]["seed"] == 1 and r.stdout.endswith("}\n")
+    assert "J=" in r.stderr.strip().splitlines()[-1]
+    assert run("plan", "--scenario", "1", "--population", "2", "--out", "-", check=False).returncode == 2
+    code = ("import atexit, sys\n"
+            "from pde_search import cli\n"
+            "atexit.register(lambda: print('exit handler ran', flush=True))\n"
+            "sys.argv = ['pde-search', 'scenarios']\n"
+            "cli.run()\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.rstrip().endswith("exit handler ran") and "experiment" in r.stdout
