@@ -470,11 +470,24 @@ def _version() -> str:
         return "unknown"
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, as argparse's, but the installed version is looked up only when asked for:
+    importlib.metadata's scan of site-packages cost ~20-30 ms of every command."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show program's version number and exit"):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser._print_message(f"pde-search {_version()}\n", sys.stdout)
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .presets import PRESETS
 
     ap = argparse.ArgumentParser(prog="pde-search", description=__doc__)
-    ap.add_argument("--version", action="version", version=f"pde-search {_version()}")
+    ap.add_argument("--version", action=_VersionAction)
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("plan", help="plan a search path and write its GeoJSON",
