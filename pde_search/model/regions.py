@@ -55,14 +55,25 @@ def _edge_distances(problem: Problem, theta: np.ndarray) -> np.ndarray:
     return np.maximum(np.minimum(dx, dy), 0.0)
 
 
-def mass_within(problem: Problem, radius_m: float) -> float:
-    """Probability that the person is within ``radius_m`` of mu0 at t = 0 (b0, truncated to the area)."""
+def _mass_within_of(problem: Problem):
+    """``mass_within(problem, .)`` as a function of the radius alone: the edge distances, sigma and Z,
+    which do not depend on the radius, computed once (a bisection asks for 60 radii)."""
     theta = (np.arange(_ANGLES) + 0.5) * (2.0 * math.pi / _ANGLES)
     d = _edge_distances(problem, theta)
     s2 = 2.0 * problem.sigma_m**2
-    with np.errstate(divide="ignore"):  # sigma so small that s2 underflows to 0: the disc holds everything
-        inside = np.mean(-np.expm1(-np.minimum(radius_m, d) ** 2 / s2))
-    return float(inside / area_mass(problem))
+    z = area_mass(problem)
+
+    def mass(radius_m: float) -> float:
+        with np.errstate(divide="ignore"):  # sigma so small that s2 underflows to 0: the disc holds everything
+            inside = np.mean(-np.expm1(-np.minimum(radius_m, d) ** 2 / s2))
+        return float(inside / z)
+
+    return mass
+
+
+def mass_within(problem: Problem, radius_m: float) -> float:
+    """Probability that the person is within ``radius_m`` of mu0 at t = 0 (b0, truncated to the area)."""
+    return _mass_within_of(problem)(radius_m)
 
 
 def area_mass(problem: Problem) -> float:
@@ -79,9 +90,10 @@ def region_radius(problem: Problem, probability: float) -> float:
     mx, my = problem.mu0_xy
     hi = max(math.hypot(x - mx, y - my) for x in (0.0, problem.width_m) for y in (0.0, problem.height_m))
     lo = 0.0
+    mass_within_radius = _mass_within_of(problem)
     for _ in range(60):  # bisection to ~1e-18 of the diagonal
         mid = 0.5 * (lo + hi)
-        if mass_within(problem, mid) < probability:
+        if mass_within_radius(mid) < probability:
             lo = mid
         else:
             hi = mid
