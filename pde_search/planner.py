@@ -113,7 +113,9 @@ def make_plan(
                      callback=callback, cancel=cancel, **options)
         result = solver.solve()
         if result.flight_plan is not None:  # the optimiser planned the flight: its looks are the flown ones
-            flight = predict_flight(problem, result.flight_plan, vehicle)
+            flight = result.flight  # predicted when the optimiser decoded its best genes: not twice
+            if flight is None or not flight.predicts(problem, result.flight_plan, vehicle):
+                flight = predict_flight(problem, result.flight_plan, vehicle)
             flown_curve = result.curve
         else:
             flight = predict_flight(problem, path_flight_plan(problem, result.path.xs, result.path.ys), vehicle)

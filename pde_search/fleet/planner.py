@@ -266,7 +266,9 @@ def plan_fleet(
                          f"({spec.deconfliction.mode}, min_separation_m "
                          f"{spec.deconfliction.min_separation_m:g} m) from "
                          "the other vehicles; separate the starts or altitude bands, or stagger the take-offs")
-        flight = predict_flight(p, result.flight_plan, fleet.vehicles[i], vehicle_index=i)
+        flight = result.flight  # the decoding's prediction, when it is this one: not twice
+        if flight is None or not flight.predicts(p, result.flight_plan, fleet.vehicles[i], i):
+            flight = predict_flight(p, result.flight_plan, fleet.vehicles[i], vehicle_index=i)
         return result.genes, flight, solver.best_fitness, s
 
     with numba_threads(threads):

@@ -43,13 +43,23 @@ class FlownPrediction:
     """A flight plan, its predicted trajectory and the looks taken on it.
 
     look_times_s: photo times after t0 (s); looks: those photos as :class:`Looks`
-    (``t_s`` after last seen).
+    (``t_s`` after last seen); problem, vehicle, vehicle_index: what :func:`predict_flight` was given
+    (None when unknown), so that a prediction can be reused for the same arguments (:meth:`predicts`).
     """
 
     plan: FlightPlan
     trajectory: Trajectory
     look_times_s: np.ndarray
     looks: Looks
+    problem: object | None = None
+    vehicle: Vehicle | None = None
+    vehicle_index: int = 0
+
+    def predicts(self, problem, plan: FlightPlan, vehicle: Vehicle, vehicle_index: int = 0) -> bool:
+        """Whether this is ``predict_flight(problem, plan, vehicle, vehicle_index=vehicle_index)`` (the same
+        objects: a prediction is a pure function of them)."""
+        return (self.problem is problem and self.plan is plan and self.vehicle is vehicle
+                and self.vehicle_index == vehicle_index)
 
     @property
     def duration_s(self) -> float:
@@ -61,9 +71,10 @@ def predict_flight(problem, plan: FlightPlan, vehicle: Vehicle | None = None, *,
                    ) -> FlownPrediction:
     """The trajectory of ``plan`` flown by ``vehicle`` (default ArduCopter) and the looks of
     ``problem``'s camera on it (at most ``problem.looks``, every ``problem.dt_s``)."""
-    trajectory = predict(plan, vehicle if vehicle is not None else ArduCopter())
+    vehicle = vehicle if vehicle is not None else ArduCopter()
+    trajectory = predict(plan, vehicle)
     t = camera_times(trajectory.duration_s, problem.dt_s, problem.looks)
     poses = trajectory.sample(t)
     looks = Looks.from_poses(poses.x_m, poses.y_m, poses.psi_rad, problem.t_start_s + t, camera=problem.camera,
                              altitude_m=plan.altitude_m, vehicle=vehicle_index)
-    return FlownPrediction(plan, trajectory, t, looks)
+    return FlownPrediction(plan, trajectory, t, looks, problem, vehicle, vehicle_index)

@@ -16,6 +16,7 @@ from typing import Callable, ClassVar, NamedTuple
 import numpy as np
 
 from ..errors import InvalidParameter
+from ..flight.flown import FlownPrediction
 from ..flight.trajectory import FlightPlan
 from ..model.fitness import FastEvaluator
 from ..model.looks import Looks
@@ -44,7 +45,8 @@ class OptimizeResult:
     flight_plan: the legs (flight-plan encoding); looks: the looks J is computed on (the
     idealised looks of a path, the predicted flown looks of a flight plan); fitness = J;
     curve = the cumulative detection probability after each look (time order); elapsed_s
-    wall time (s)."""
+    wall time (s); flight: the flight model's prediction of flight_plan, made by the decoding
+    (:meth:`FlownPrediction.predicts` says for which vehicle), or None."""
 
     algorithm: str
     seed: int
@@ -58,6 +60,7 @@ class OptimizeResult:
     history: list[float] = field(default_factory=list)
     looks: Looks | None = None
     flight_plan: FlightPlan | None = None
+    flight: FlownPrediction | None = None
 
 
 class Optimizer:
@@ -263,4 +266,5 @@ class Optimizer:
             history=list(self.history),
             looks=decoded.looks,
             flight_plan=decoded.flight_plan,
+            flight=decoded.flight,
         )

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..flight.flown import FlownPrediction
 from ..flight.trajectory import FlightPlan
 from ..model.fitness import FastEvaluator
 from ..model.looks import Looks, path_looks
@@ -27,12 +28,14 @@ from ..model.problem import Problem
 @dataclass
 class Decoded:
     """What genes decode to: the paper's path (polar encoding) or a flight plan (legs), the
-    looks J is computed on, and the cumulative detection curve over them (time order)."""
+    looks J is computed on, and the cumulative detection curve over them (time order); flight: the
+    flight model's prediction of the flight plan (its looks are ``looks``), when it made one."""
 
     looks: Looks
     curve: np.ndarray
     path: Path | None = None
     flight_plan: FlightPlan | None = None
+    flight: FlownPrediction | None = None
 
 
 class Encoding:

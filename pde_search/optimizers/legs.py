@@ -430,7 +430,8 @@ class LegEncoding(Encoding):
     def decode(self, genes: np.ndarray) -> Decoded:
         plan = self.flight_plan(genes)
         flown = predict_flight(self.problem, plan, self.vehicle, vehicle_index=self.vehicle_index)
-        return Decoded(looks=flown.looks, curve=self.evaluator.looks_curve(flown.looks), flight_plan=plan)
+        return Decoded(looks=flown.looks, curve=self.evaluator.looks_curve(flown.looks), flight_plan=plan,
+                       flight=flown)
 
     # ---------------------------------------------------------------- encoding
     def genes_of_polyline(self, points, speed: float | None = None) -> np.ndarray:
