@@ -640,11 +640,12 @@ def exit_now(code: int) -> NoReturn:
     freeing them one by one and the final garbage collection took 0.15-0.5 s of every ``pde-search
     plan`` (bench/results/cli_fixed_cost.md), for memory the system takes back at once. The exit
     handlers still run (``atexit``: logging's flush, weakref finalizers, multiprocessing's joins),
-    then the standard streams are flushed (a failed flush exits 120, as Python's own exit does). With
-    another thread still running, the normal exit, which waits for it."""
+    then the standard streams are flushed (a failed flush exits 120, as Python's own exit does). The
+    normal exit when another thread still runs (it waits for it) or under a profiler or a tracer
+    (``python -m cProfile``, coverage: they write their results after the program's end)."""
     import atexit
 
-    if threading.active_count() > 1:
+    if threading.active_count() > 1 or sys.getprofile() is not None or sys.gettrace() is not None:
         sys.exit(code)
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
