@@ -262,26 +262,33 @@ PlanRequest = Annotated[
 
 
 # ------------------------------------------------------------------ responses
-class Links(BaseModel):
+class ResponseModel(BaseModel):
+    """A response body: its validator and serializer are built at first use (the service's), not at import,
+    so that the command line, which validates requests only, does not build them (~15 ms of every plan)."""
+
+    model_config = ConfigDict(defer_build=True)
+
+
+class Links(ResponseModel):
     self: str
     geojson: str
     cancel: str
 
 
-class PlanCreated(BaseModel):
+class PlanCreated(ResponseModel):
     id: str
     status: str
     links: Links
 
 
-class ProgressView(BaseModel):
+class ProgressView(ResponseModel):
     iteration: int | None = Field(description="last reported iteration (0 = initial population)")
     iterations: int
     best_detection_probability: float | None
     updated_at: datetime | None
 
 
-class MissionView(BaseModel):
+class MissionView(ResponseModel):
     duration_s: float = Field(description="predicted flight time from the first leg to the last waypoint (s)")
     budget_s: float = Field(description="the sortie's time budget, looks x dt_s (s)")
     looks: int = Field(description="photos taken along the predicted flight (at most the planned looks)")
@@ -292,7 +299,7 @@ class MissionView(BaseModel):
                                                     "last seen")
 
 
-class ScenarioResult(BaseModel):
+class ScenarioResult(ResponseModel):
     index: int = Field(description="the scenario's place in the plan's scenarios (problem.scenarios)")
     weight: float = Field(description="probability of the scenario before the sortie")
     speed_mps: float = Field(description="drift speed (m/s)")
@@ -304,7 +311,7 @@ class ScenarioResult(BaseModel):
                                                        "weight x (1 - pod) / (1 - J)")
 
 
-class ResultSummary(BaseModel):
+class ResultSummary(ResponseModel):
     detection_probability: float = Field(description="J in flight: cumulative detection probability after the last "
                                                      "look the flight model predicts the camera takes")
     detection_probability_flown: float = Field(description="the same (named for what it is)")
@@ -326,7 +333,7 @@ class ResultSummary(BaseModel):
                                 "of the GeoJSON without the heat map)")
 
 
-class UploadView(BaseModel):
+class UploadView(ResponseModel):
     id: int
     created_at: datetime
     vehicle: str
@@ -336,7 +343,7 @@ class UploadView(BaseModel):
     detail: str | None
 
 
-class AttemptView(BaseModel):
+class AttemptView(ResponseModel):
     attempt: int
     worker: str
     started_at: datetime
@@ -345,7 +352,7 @@ class AttemptView(BaseModel):
     error: str | None
 
 
-class PlanSummary(BaseModel):
+class PlanSummary(ResponseModel):
     id: str
     name: str | None
     status: Literal["queued", "running", "succeeded", "failed", "cancelled"]
@@ -372,14 +379,14 @@ class PlanView(PlanSummary):
     note: str | None = Field(None, description="a queued plan waiting for a worker: what it waits for")
 
 
-class PlanList(BaseModel):
+class PlanList(ResponseModel):
     items: list[PlanSummary]
     total: int
     limit: int
     offset: int
 
 
-class WorkerView(BaseModel):
+class WorkerView(ResponseModel):
     id: str | None = Field(None, description="host:pid:tag; with protected reads, only shown with the token")
     state: str
     plan_id: str | None = Field(None, description="the plan it runs; with protected reads, only with the token")
@@ -389,13 +396,13 @@ class WorkerView(BaseModel):
                                                      "`starting`, since when it warms up")
 
 
-class HealthFault(BaseModel):
+class HealthFault(ResponseModel):
     fault: Literal["read_only", "disk_full", "busy", "io_error", "cannot_open", "no_schema", "replaced",
                    "unreachable", "corrupt", "pool_timeout", "error"]
     detail: str
 
 
-class Health(BaseModel):
+class Health(ResponseModel):
     status: Literal["ok", "starting", "degraded", "unavailable"] = Field(
         description="ok (200): a worker is ready; starting (503): no worker ready yet, one is warming up (loading "
                     "or compiling the planner; plans are queued until it is ready); degraded (503): no live worker; "
