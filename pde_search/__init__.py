@@ -27,12 +27,20 @@ __version__ = "0.1.0"
 STALE_CACHE_S = 3600.0
 
 
+def _sources(root: Path):
+    """The .py files under root, as ``root.rglob("*.py")`` finds them, without walking the ``__pycache__``
+    folders (no sources there, but numba's cache: hundreds of files, ~3 ms of every command)."""
+    for folder, subfolders, files in os.walk(root):
+        subfolders[:] = [d for d in subfolders if d != "__pycache__"]
+        yield from (Path(folder, f) for f in files if f.endswith(".py"))
+
+
 def _numba_cache_dir(root: Path | None = None) -> str:
     """``<root>/__pycache__/numba-<hash of the .py files under root that mention numba>``
     (root: this package)."""
     root = Path(__file__).resolve().parent if root is None else root
     digest = hashlib.sha1()
-    for path in sorted(root.rglob("*.py")):
+    for path in sorted(_sources(root)):
         text = path.read_bytes()
         if b"numba" in text and path.name != "__init__.py":
             digest.update(path.relative_to(root).as_posix().encode())
