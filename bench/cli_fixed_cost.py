@@ -39,11 +39,14 @@ def env_of(tree: Path) -> dict[str, str]:
     return {**env, "PYTHONPATH": str(tree)}
 
 
-def run(tree: Path, args: list[str]) -> float:
-    t0 = time.perf_counter()
+def run(tree: Path, args: list[str]) -> tuple[float, float]:
+    """(wall, CPU) seconds of the whole command; CPU = user + system time of the process (a loaded machine
+    stretches it much less than the wall time)."""
+    r0, t0 = os.times(), time.perf_counter()
     subprocess.run([sys.executable, "-m", "pde_search.cli", *args], check=True, capture_output=True, cwd=tree,
                    env=env_of(tree))
-    return time.perf_counter() - t0
+    t1, r1 = time.perf_counter(), os.times()
+    return t1 - t0, (r1.children_user - r0.children_user) + (r1.children_system - r0.children_system)
 
 
 def plan_without_timing(path: str) -> str:
@@ -78,7 +81,7 @@ def main() -> int:
             for name, cmd in commands(os.path.join(tmp, "warm.geojson"), request).items():
                 run(tree, cmd)
         speed0, load0 = machine_speed(), os.getloadavg()
-        times: dict[tuple[str, str], list[float]] = {}
+        times: dict[tuple[str, str], list[tuple[float, float]]] = {}
         for name in commands("", request):
             for _ in range(args.repeats):
                 for label, tree in trees.items():
@@ -87,18 +90,19 @@ def main() -> int:
             if len(trees) == 2:
                 same = plan_without_timing(os.path.join(tmp, "before.geojson")) == \
                     plan_without_timing(os.path.join(tmp, "after.geojson"))
-                times[(name, "same plan")] = [float(same)]
+                times[(name, "same plan")] = [(float(same), 0.0)]
         load1, speed1 = os.getloadavg(), machine_speed()
-    lines += [f"Whole `pde-search plan ... --quiet` (warm numba cache, bytecode written), wall time in s over "
+    lines += [f"Whole `pde-search plan ... --quiet` (warm numba cache, bytecode written), wall and CPU time in s over "
               f"{args.repeats} runs each" + (", before and after alternately" if len(trees) == 2 else "") + ".", "",
-              "| command | " + " | ".join(f"{label}: best | {label}: median" for label in trees) +
+              "| command | " + " | ".join(f"{label}: wall best | median | CPU best" for label in trees) +
               (" | same plan |" if len(trees) == 2 else ""),
-              "|---|" + "---|---|" * len(trees) + ("---|" if len(trees) == 2 else "")]
+              "|---|" + "---|---|---|" * len(trees) + ("---|" if len(trees) == 2 else "")]
     for name in commands("", ""):
-        row = f"| `{name}` | " + " | ".join(f"{min(times[(name, label)]):.3f} | "
-                                            f"{statistics.median(times[(name, label)]):.3f}" for label in trees)
+        row = f"| `{name}` | " + " | ".join(
+            f"{min(w for w, _ in times[(name, label)]):.3f} | {statistics.median(w for w, _ in times[(name, label)]):.3f} | "
+            f"{min(c for _, c in times[(name, label)]):.3f}" for label in trees)
         if len(trees) == 2:
-            row += " | " + ("yes" if times[(name, "same plan")][0] else "NO") + " |"
+            row += " | " + ("yes" if times[(name, "same plan")][0][0] else "NO") + " |"
         lines.append(row)
     lines += ["", f"Load average (1/5/15 min) before the timings: {load0[0]:.2f} / {load0[1]:.2f} / {load0[2]:.2f}, "
               f"after: {load1[0]:.2f} / {load1[1]:.2f} / {load1[2]:.2f}. Machine speed (`machine_speed_us`, us per J, "
