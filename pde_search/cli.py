@@ -11,6 +11,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import NoReturn
 
 from .errors import InvalidParameter
 
@@ -449,11 +450,24 @@ def _version() -> str:
         return "unknown"
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, as argparse's, but the installed version is looked up only when asked for:
+    importlib.metadata's scan of site-packages cost ~20-30 ms of every command."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show program's version number and exit"):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser._print_message(f"pde-search {_version()}\n", sys.stdout)
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .presets import PRESETS
 
     ap = argparse.ArgumentParser(prog="pde-search", description=__doc__)
-    ap.add_argument("--version", action="version", version=f"pde-search {_version()}")
+    ap.add_argument("--version", action=_VersionAction)
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("plan", help="plan a search path and write its GeoJSON",
@@ -599,5 +613,34 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def exit_now(code: int) -> NoReturn:
+    """End the process with ``code`` once the command is done, without the interpreter's teardown.
+
+    A planning process holds ~120,000 objects (numba's typing and code libraries, numpy, pyproj):
+    freeing them one by one and the final garbage collection took 0.15-0.5 s of every ``pde-search
+    plan`` (bench/results/cli_fixed_cost.md), for memory the system takes back at once. The exit
+    handlers still run (``atexit``: logging's flush, weakref finalizers, multiprocessing's joins),
+    then the standard streams are flushed (a failed flush exits 120, as Python's own exit does). The
+    normal exit when another thread still runs (it waits for it) or under a profiler or a tracer
+    (``python -m cProfile``, coverage: they write their results after the program's end)."""
+    import atexit
+
+    if threading.active_count() > 1 or sys.getprofile() is not None or sys.gettrace() is not None:
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (pde-search ... | head), a closed stream
+            code = code or 120
+    os._exit(code)
+
+
+def run() -> NoReturn:
+    """The ``pde-search`` program (the console script and ``python -m pde_search.cli``): :func:`main` on
+    ``sys.argv``, then :func:`exit_now`. Call :func:`main` to run a command inside a process that goes on."""
+    exit_now(main())
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()
