@@ -282,7 +282,7 @@ def schedule(wx, wy, speed, hold, params, prof, ux, uy, vlim, start, arrive, com
                 start[i + 1] = complete[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _target_velocity(prof, ux, uy, start, n, tt, j0):
     """(vx, vy, ax, ay) of the position target at time ``tt``; legs before ``j0`` are over."""
     vx = 0.0
@@ -301,7 +301,7 @@ def _target_velocity(prof, ux, uy, start, n, tt, j0):
     return vx, vy, ax, ay
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _first_active(prof, start, n, tt, j0):
     """Advance ``j0`` past legs whose S-curve ended before ``tt``."""
     while j0 < n and start[j0] + prof[j0 * LEG_SIZE + P_T] <= tt:

@@ -192,7 +192,7 @@ def _advance(shape, j, tj, x, a0, v0, p0):
             p0 + v0 * x + 0.5 * a0 * x * x + h * (x * x * x / 6.0 + w * w * x - w * w * w * s))
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _half_state(prof, o, tau):
     """(a, v, p) of the acceleration half at time tau in [0, Ta]."""
     if tau <= 0.0:
@@ -216,7 +216,7 @@ def _half_state(prof, o, tau):
                     prof[o + P_BA + k], prof[o + P_BV + k], prof[o + P_BP + k])
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def leg_state(prof, o, tau):
     """(distance along the leg, speed, acceleration) ``tau`` seconds after the leg's start,
     for the profile at offset ``o`` of ``prof``.
