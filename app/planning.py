@@ -18,6 +18,7 @@ from pde_search import optimizers
 from pde_search.errors import InvalidParameter
 from pde_search.flight.flown import takeoff_to_first_leg_s
 from pde_search.flight.mission import DEFAULT_MAX_SPEED_MPS
+from pde_search.flight.sortie import SortieBudget, sortie_budget
 from pde_search.flight.vehicle import ArduCopter, Vehicle, vehicle_from_spec, vehicle_to_spec
 from pde_search.flight.wind import with_wind
 from pde_search.geo import LocalFrame, check_one_side_of_the_antimeridian
@@ -32,7 +33,14 @@ from pde_search.model.mixture import (
     reference_time_s,
     scenarios_of,
 )
-from pde_search.model.problem import MAX_START_S, Problem, outside_by
+from pde_search.model.problem import (
+    MAX_LOOKS,
+    MAX_START_S,
+    MAX_TAKEOFF_DISTANCE_M,
+    Problem,
+    distance_to_area,
+    outside_by,
+)
 from pde_search.presets import get_preset
 
 from .request_errors import RequestInvalid, error
@@ -92,10 +100,14 @@ class JobSpec:
     fleet: dict | None = None
     #: the optimiser's keyword options beyond the budget (:func:`optimizer_options`), e.g. coarse_cell_m
     options: dict = field(default_factory=dict)
+    #: the battery the sortie is planned for: {"endurance_s": ..., "reserve_s": ...} (uav.endurance_s), or None
+    sortie: dict | None = None
 
     def context(self) -> dict:
         """The plan's ``spec`` column: what the worker needs besides the problem."""
         ctx = {"vehicle": vehicle_to_spec(self.vehicle)}
+        if self.sortie is not None:
+            ctx["sortie"] = self.sortie
         if self.fleet is not None:
             ctx["fleet"] = self.fleet
         if self.options:
@@ -321,8 +333,9 @@ def resolve_last_seen(last_seen: float | str | None, takeoff: str | None,
     return t, start.isoformat()
 
 
-def _position_errors(frame: LocalFrame, w: float, h: float, points: dict) -> list[dict]:
-    """Positions outside the area, in the user's terms: lat/lon and metres (and direction) from the area."""
+def _position_errors(frame: LocalFrame, w: float, h: float, points: dict, takeoff=None) -> list[dict]:
+    """Positions outside the area, in the user's terms: lat/lon and metres (and direction) from the area;
+    ``takeoff`` (uav.start) may lie outside it, up to MAX_TAKEOFF_DISTANCE_M away."""
     errs = []
     for loc, p in points.items():
         x, y = _local(frame, p, w, h)
@@ -330,7 +343,58 @@ def _position_errors(frame: LocalFrame, w: float, h: float, points: dict) -> lis
         if where:
             errs.append(error(("body",) + loc, f"({p.lat}, {p.lon}) lies {where} of the search area",
                               "outside_area"))
+    if takeoff is not None:
+        x, y = _local(frame, takeoff, w, h)
+        d = distance_to_area(x, y, w, h)
+        if d > MAX_TAKEOFF_DISTANCE_M:
+            errs.append(error(("body", "uav", "start"), f"({takeoff.lat}, {takeoff.lon}) lies {outside_by(x, y, w, h)} "
+                              f"of the search area, {d / 1000:.1f} km from it: a take-off must be at most "
+                              f"{MAX_TAKEOFF_DISTANCE_M / 1000:g} km from the area", "too_far"))
     return errs
+
+
+def check_takeoff(problem: Problem, algorithm: str, start) -> None:
+    """422 naming uav.start when the take-off lies outside the area and ``algorithm`` flies no transit in."""
+    try:
+        optimizers.ALGORITHMS[algorithm].check_takeoff(problem)
+    except InvalidParameter as exc:
+        x, y = problem.start_xy
+        where = outside_by(x, y, problem.width_m, problem.height_m)
+        reason = exc.reason.split(": ", 1)[1]
+        raise RequestInvalid([error(("body", "uav", "start"), f"({start.lat}, {start.lon}) lies {where} of the "
+                                    f"search area: {reason}", "outside_area")]) from None
+
+
+def with_endurance(problem: Problem, uav, looks_given: bool, vehicle: Vehicle) -> tuple[Problem, SortieBudget | None]:
+    """``problem`` with the looks the battery allows (uav.endurance_s less uav.reserve_s,
+    :func:`pde_search.flight.sortie.sortie_budget`) when no looks were given; given looks that do not
+    fit are a 422 naming looks and uav.endurance_s with the time missing. No endurance: as it is."""
+    if uav.endurance_s is None:
+        if uav.reserve_s is not None:
+            raise RequestInvalid([error(("body", "uav", "reserve_s"), "only with uav.endurance_s (the battery's "
+                                        "usable flight time)", "unused", uav.reserve_s)])
+        return problem, None
+    try:
+        budget = sortie_budget(problem, vehicle, uav.endurance_s, uav.reserve_s, max_looks=MAX_LOOKS)
+    except InvalidParameter as exc:
+        raise RequestInvalid([error(("body", "uav", exc.field), exc.reason, "invalid_parameter",
+                                    getattr(uav, exc.field))]) from None
+    if looks_given:
+        need = problem.looks * problem.dt_s + budget.overhead_s + budget.reserve_s
+        if problem.looks > budget.looks:
+            what = (f"{problem.looks} looks at dt_s {problem.dt_s:g} s need {need:.1f} s of flight with the climb "
+                    f"({budget.climb_s:.1f} s), the mission's end past its last photo ({budget.tail_s:.1f} s), the "
+                    f"longest return ({budget.return_max_s:.1f} s), the descent ({budget.descent_s:.1f} s) and the "
+                    f"reserve ({budget.reserve_s:.1f} s): {need - budget.endurance_s:.1f} s more than "
+                    f"uav.endurance_s {budget.endurance_s:g} s; at most {budget.looks} looks fit")
+            raise RequestInvalid([error(("body", "looks"), what, "endurance_exceeded", problem.looks),
+                                  error(("body", "uav", "endurance_s"), what, "endurance_exceeded",
+                                        uav.endurance_s)])
+        return problem, budget
+    try:
+        return problem.with_(looks=budget.looks), budget
+    except InvalidParameter as exc:  # e.g. a drift too far by the last of so many looks
+        raise core_error(exc, CUSTOM_FIELDS) from None
 
 
 def _area_errors(area) -> list[dict]:
@@ -489,7 +553,7 @@ def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpe
         else:
             w, h = area.width_m, area.height_m
             frame = LocalFrame.centred(area.center.lat, area.center.lon, w, h)
-        errs = _position_errors(frame, w, h, {("last_known",): req.last_known, ("uav", "start"): req.uav.start})
+        errs = _position_errors(frame, w, h, {("last_known",): req.last_known}, takeoff=req.uav.start)
         try:
             t_start, takeoff = resolve_last_seen(req.last_seen, req.takeoff)
         except RequestInvalid as exc:
@@ -521,6 +585,8 @@ def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpe
     opt = req.optimizer
     vehicle = build_vehicle(req.vehicle, req.uav.max_speed_mps, ("uav", "max_speed_mps"), opt.algorithm)
     vehicle = apply_wind(vehicle, req, problem)
+    check_takeoff(problem, opt.algorithm, req.uav.start)
+    problem, battery = with_endurance(problem, req.uav, "looks" in req.model_fields_set, vehicle)
     problem = with_climb(problem, req.last_seen, vehicle)
     problem = with_target(problem, req.target, hyps)  # the scenarios, sigma grown by diffusion
     population, iterations = effective_budget(opt.algorithm, opt.population, opt.iterations)
@@ -533,8 +599,16 @@ def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpe
     normalised["target"] = normalised_target(req.target, sigma, hyps)
     normalised["takeoff"] = takeoff
     normalised["optimizer"]["seed"] = seed
+    sortie = None
+    if battery is None:  # a request without a battery is stored as before
+        for key in ("endurance_s", "reserve_s"):
+            normalised["uav"].pop(key, None)
+    else:
+        normalised["uav"]["reserve_s"] = battery.reserve_s
+        normalised["looks"] = problem.looks
+        sortie = {"endurance_s": battery.endurance_s, "reserve_s": battery.reserve_s}
     return JobSpec(req.name, normalised, problem, frame, opt.algorithm, opt.population, iterations, seed, vehicle,
-                   options=options)
+                   options=options, sortie=sortie)
 
 
 def build_preset(req: PresetPlanRequest, settings: Settings | Budgets) -> JobSpec:

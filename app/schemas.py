@@ -128,12 +128,19 @@ class Target(RequestModel):
 
 
 class UAV(RequestModel):
-    start: LatLon = Field(description="take-off / start position; must lie inside the search area")
+    start: LatLon = Field(description="take-off point: inside the search area, or (flyable_pde, the default) up "
+                          "to 20 km outside it, the first leg then being the transit in (camera running)")
     altitude_m: float = Field(6.5, ge=0.5, le=10_000, description="flight altitude above ground (m)")
     max_speed_mps: float = Field(5.0, gt=0, le=200, description="largest ground speed (m/s)")
     min_speed_mps: float = Field(0.0, ge=0, le=200, description="smallest ground speed (m/s)")
     max_turn_deg: float | None = Field(None, gt=0, le=180, description="largest heading change per look "
                                        "(degrees); none by default")
+    endurance_s: float | None = Field(None, gt=0, le=36_000, description="usable flight time on a full battery "
+                                      "(s): the whole sortie (climb, transit, search, return, descent) must fit "
+                                      "endurance_s - reserve_s, and looks defaults to the photos the time left "
+                                      "takes at dt_s; none: looks as given")
+    reserve_s: float | None = Field(None, ge=0, le=36_000, description="flight time to land with (s), only with "
+                                    "endurance_s; default 20 % of endurance_s")
 
 
 class CameraSpec(RequestModel):
@@ -290,6 +297,22 @@ class MissionView(BaseModel):
     camera: str
     t0_after_last_seen_s: float = Field(description="when the first leg starts, seconds after the person was "
                                                     "last seen")
+    climb_s: float | None = Field(None, description="the whole sortie: climb at the take-off point to the "
+                                  "mission altitude (s)")
+    transit_s: float | None = Field(None, description="transit in from a take-off outside the area: the first "
+                                    "leg (s; 0 from inside the area); part of duration_s, camera running")
+    search_s: float | None = Field(None, description="the rest of the mission, the search legs (s)")
+    return_s: float | None = Field(None, description="return to launch from the mission's end (s)")
+    descent_s: float | None = Field(None, description="descent and landing at the take-off point (s)")
+    total_s: float | None = Field(None, description="take-off to landing: climb + duration_s + return + "
+                                  "descent (s)")
+    transit_m: float | None = Field(None, description="length of the transit in (m)")
+    return_m: float | None = Field(None, description="length of the return to launch (m)")
+    takeoff_outside_m: float | None = Field(None, description="how far the take-off lies outside the area (m)")
+    endurance_s: float | None = Field(None, description="uav.endurance_s the sortie was planned for (s)")
+    reserve_s: float | None = Field(None, description="uav.reserve_s (s)")
+    endurance_left_s: float | None = Field(None, description="endurance_s - total_s: flight time left on "
+                                           "landing (s), at least reserve_s")
 
 
 class ScenarioResult(BaseModel):

@@ -131,14 +131,16 @@ def build_sortie(search: dict, req: SortieRequest, *, number: int, fixed: Looks,
                 raise RequestInvalid([error(("body", "uav"), "required for a search described by coordinates: "
                                                              "the sortie's start, altitude and speeds", "missing")])
             body.update({k: incident[k] for k in CUSTOM_INCIDENT}, uav=req.uav.model_dump(),
-                        looks=req.looks if req.looks is not None else 30,
                         dt_s=req.dt_s if req.dt_s is not None else 1.0)
+            if req.looks is not None or req.uav.endurance_s is None:  # with a battery: its looks by default
+                body["looks"] = req.looks if req.looks is not None else 30
             spec = planning.build_custom(CustomPlanRequest.model_validate(body), settings)
     except RequestInvalid as exc:
         raise _sortie_error(exc, req.takeoff, incident["last_seen"]) from None
     context = {"search_id": search["id"], "sortie": number, "earlier": earlier}
     return SortieJobSpec(spec.name, spec.request, spec.problem, spec.frame, spec.algorithm, spec.population,
-                         spec.iterations, spec.seed, spec.vehicle, options=spec.options, fixed=fixed, search=context)
+                         spec.iterations, spec.seed, spec.vehicle, options=spec.options, sortie=spec.sortie,
+                         fixed=fixed, search=context)
 
 
 def _preset_with_uav(spec: JobSpec, req: SortieRequest, settings: Settings) -> JobSpec:
@@ -149,6 +151,10 @@ def _preset_with_uav(spec: JobSpec, req: SortieRequest, settings: Settings) -> J
     speed = problem.rho_max_m / problem.dt_s
     if req.uav is not None:
         u = req.uav
+        if u.endurance_s is not None or u.reserve_s is not None:
+            raise RequestInvalid([error(("body", "uav", "endurance_s" if u.endurance_s is not None else "reserve_s"),
+                                        "not for a sortie of a preset search yet: give looks (or describe the "
+                                        "search by coordinates)", "unsupported")])
         x, y = (float(v) for v in frame.to_xy(u.start.lon, u.start.lat))
         changes.update(start_xy=(x, y), altitude_m=u.altitude_m, max_turn_deg=u.max_turn_deg,
                        rho_min_m=u.min_speed_mps * dt)
@@ -161,6 +167,8 @@ def _preset_with_uav(spec: JobSpec, req: SortieRequest, settings: Settings) -> J
         problem = problem.with_(**changes)
     except InvalidParameter as exc:
         raise planning.core_error(exc, planning.CUSTOM_FIELDS) from None
+    if req.uav is not None:
+        planning.check_takeoff(problem, spec.algorithm, req.uav.start)
     planning.check_sensor(problem)
     population, iterations = planning.effective_budget(spec.algorithm, spec.population, spec.iterations)
     planning.check_budget(problem, population, iterations, settings)

@@ -89,6 +89,7 @@ COORDINATE_FLAGS = {
     "uav_speed": "uav.max_speed_mps", "looks": "looks", "course_spread": "target.course_spread_deg",
     "course_count": "target.course_count", "speed_count": "target.speed_count",
     "stationary_fraction": "target.stationary_fraction", "diffusion": "target.diffusion_m2ps",
+    "endurance": "uav.endurance_s", "reserve": "uav.reserve_s",
 }
 #: the target's shorthand flags (docs/model.md section 9) -> request field
 TARGET_SHORTHAND_FLAGS = {"course_spread": "course_spread_deg", "course_count": "course_count",
@@ -175,6 +176,14 @@ def _apply_overrides(req: dict, args) -> dict:
                                               ("gust_mps", "gust")) if getattr(args, a, None) is not None}
     if wind:  # --wind-speed/--wind-from/--gust over the request's wind
         req["wind"] = {**(req.get("wind") or {}), **wind}
+    battery = {k: getattr(args, a) for k, a in (("endurance_s", "endurance"), ("reserve_s", "reserve"))
+               if getattr(args, a, None) is not None}
+    if battery:  # --endurance/--reserve over the request's uav
+        if "uav" not in req:
+            raise InvalidParameter("--endurance" if "endurance_s" in battery else "--reserve",
+                                   "only for a search by coordinates (--lat/--lon, --request, --caltopo), not a "
+                                   "preset scenario")
+        req["uav"] = {**req["uav"], **battery}
     return req
 
 
@@ -300,7 +309,7 @@ def _cmd_plan(args) -> int:
                                                population=job.population, iterations=job.iterations, seed=job.seed,
                                                vehicle=job.vehicle, fixed=fixed if args.after else None,
                                                **job.options)
-        doc = plan_geojson(plan)
+        doc = plan_geojson(plan, sortie=job.sortie)
         if args.after:
             from .sortie_geojson import add_search
 
@@ -365,6 +374,16 @@ def _read_request(path: str) -> dict:
         raise InvalidParameter("--request", f"{path} is not valid JSON: {exc}") from None
 
 
+def _sortie_words(m: dict) -> str:
+    """", sortie 412 s take-off to landing (transit 48 s; endurance 600 s, 188 s left)" of plan.mission."""
+    if m.get("total_s") is None:  # a fleet's or an older plan's mission
+        return ""
+    parts = [f"transit {m['transit_s']:.0f} s"] if m.get("transit_s") else []
+    if m.get("endurance_s") is not None:
+        parts.append(f"endurance {m['endurance_s']:g} s, {m['endurance_left_s']:.0f} s left")
+    return f", sortie {m['total_s']:.0f} s take-off to landing" + (f" ({'; '.join(parts)})" if parts else "")
+
+
 def summary_line(label: str, doc: dict) -> str:
     """The one-line summary of a plan: J in flight (and the paper's idealised J), the mission, the run."""
     p = doc["plan"]
@@ -373,7 +392,8 @@ def summary_line(label: str, doc: dict) -> str:
     return (f"{label}: J={p['detection_probability']:.6f} in flight"
             + (f" (idealised {ideal:.6f})" if ideal is not None else "")
             + f", {m['looks']} looks, {m['legs']} legs, mission {m['duration_s']:.1f} s (budget {m['budget_s']:g} s)"
-            f"; algorithm={p['algorithm']} seed={p['seed']} evaluations={p['evaluations']} "
+            + _sortie_words(m)
+            + f"; algorithm={p['algorithm']} seed={p['seed']} evaluations={p['evaluations']} "
             f"time={p['elapsed_s']:.2f} s")
 
 
@@ -514,6 +534,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--uav-speed", type=float, default=None, help="UAV max speed (m/s, default 5)")
     p.add_argument("--looks", type=int, default=None,
                    help="number of looks N (default: the preset's, or 30); e.g. 1500 for a 25-minute sortie at 1 s")
+    p.add_argument("--endurance", type=float, default=None,
+                   help="usable flight time on a full battery (s): the whole sortie (climb, transit, search, return, "
+                        "landing) fits it less --reserve, and --looks defaults to what the time left takes")
+    p.add_argument("--reserve", type=float, default=None,
+                   help="flight time to land with (s; only with --endurance; default 20%% of it)")
     c.add_argument("--name", default=None, help="a label for the plan")
     p.add_argument("--sigma-fraction", type=float, default=None,
                    help="initial belief sigma as a fraction of the map side (default 0.5; experiment 0.25)")

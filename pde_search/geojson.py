@@ -29,7 +29,9 @@ A FeatureCollection with a top-level foreign member ``plan`` and features whose
 number every plan is judged by; = ``detection_probability_flown``),
 ``detection_probability_ideal`` (J of the paper's idealised looks, for the algorithms that
 optimise it; null for flight plans), both cumulative curves, ``mission`` (duration, looks,
-legs, time budget), ``vehicle`` (autopilot and parameters of the prediction), ``belief``
+legs, time budget; the whole sortie: climb, transit in, search, return, descent and total seconds,
+the endurance and what is left of it, :func:`mission_report`), ``vehicle`` (autopilot and
+parameters of the prediction), ``belief``
 (the belief at mission start on a coarse grid, :func:`pde_search.model.regions.coarse_grid`),
 ``frame``, ``problem``, the algorithm's run and ``format`` (2; format 1 plans had one
 waypoint per look and no flown prediction). A mixture target adds ``plan.scenarios`` (the table of
@@ -100,8 +102,37 @@ def scenario_rows(plan: Plan) -> list[dict] | None:
     return rows
 
 
-def plan_geojson(plan: Plan) -> dict:
-    """The plan as a GeoJSON FeatureCollection dictionary (JSON-serialisable)."""
+def mission_report(plan: Plan, sortie: dict | None = None) -> dict:
+    """``plan.mission``: the mission from t0 (duration, budget, looks, legs, the camera), and the whole
+    sortie the flight model predicts (:func:`pde_search.flight.sortie.sortie_times`: climb, transit in,
+    search, return, descent, total, in s; the transit and return in m); with ``sortie``'s battery
+    (endurance_s, reserve_s) also what is left of it on landing (endurance_left_s = endurance - total,
+    at least the reserve; null without a battery)."""
+    from .flight.sortie import sortie_times
+
+    problem, fplan, traj, looks = plan.problem, plan.flight.plan, plan.flight.trajectory, plan.flight.looks
+    report = {
+        "duration_s": float(traj.duration_s),
+        "budget_s": float(problem.looks * problem.dt_s),
+        "looks": len(looks),
+        "legs": len(fplan.legs),
+        "dt_s": float(problem.dt_s),
+        "camera": "a photo every dt_s from the start of the first leg",
+        "t0_after_last_seen_s": float(problem.t_start_s),
+    }
+    times = sortie_times(problem, plan.vehicle, plan.flight)
+    report.update(times)
+    e = r = left = None
+    if sortie is not None:
+        e, r = float(sortie["endurance_s"]), float(sortie["reserve_s"])
+        left = e - times["total_s"]
+    report.update(endurance_s=e, reserve_s=r, endurance_left_s=left)
+    return report
+
+
+def plan_geojson(plan: Plan, *, sortie: dict | None = None) -> dict:
+    """The plan as a GeoJSON FeatureCollection dictionary (JSON-serialisable); sortie: the battery it was
+    planned for ({"endurance_s", "reserve_s"}, :func:`mission_report`), or None."""
     problem, frame, res, flight = plan.problem, plan.frame, plan.result, plan.flight
     mixture = len(problem.scenarios) > 1
     shown = problem.scenario_problems()[0][1] if not mixture else problem  # one scenario: that target
@@ -207,15 +238,7 @@ def plan_geojson(plan: Plan) -> dict:
             "detection_probability_ideal": float(res.fitness) if plan.idealised else None,
             "cumulative_detection": curve,
             "cumulative_detection_ideal": _floats(res.curve) if plan.idealised else None,
-            "mission": {
-                "duration_s": float(traj.duration_s),
-                "budget_s": float(problem.looks * dt),
-                "looks": len(looks),
-                "legs": len(fplan.legs),
-                "dt_s": float(dt),
-                "camera": "a photo every dt_s from the start of the first leg",
-                "t0_after_last_seen_s": float(problem.t_start_s),
-            },
+            "mission": mission_report(plan, sortie),
             # the vehicle (with validated: false for PX4, whose model no flight has checked) and the wind
             # the plan was made for, with each leg's modelled ground speed (pde_search.flight.wind)
             "vehicle": vehicle_report(plan.vehicle), "wind": wind_report(plan.vehicle, fplan),

@@ -148,11 +148,12 @@ def test_coordinate_flags_are_the_same_search_as_the_request(tmp_path: Path):
     a, b = (json.loads((tmp_path / n).read_text()) for n in ("a.geojson", "b.geojson"))
     assert a["features"] == b["features"] and a["plan"]["problem"] == b["plan"]["problem"]
     assert a["plan"]["problem"]["t_start_s"] == 300.0 + 10 / 2.5 + 2.0  # + the climb to 10 m after take-off
-    r = run("plan", "--lat", "21.05", "--lon", "105.77", "--start-lat", "21.06", "--start-lon", "105.77",
+    # a take-off may lie outside the area (issue 21), up to 20 km from it
+    r = run("plan", "--lat", "21.05", "--lon", "105.77", "--start-lat", "21.26", "--start-lon", "105.77",
             "--out", str(tmp_path / "c.geojson"), check=False)
     assert r.returncode == 2
-    assert re.fullmatch(r"pde-search: invalid uav\.start: \(21\.06, 105\.77\) lies \d+ m north of the search area\n",
-                        r.stderr), r.stderr
+    assert re.fullmatch(r"pde-search: invalid uav\.start: \(21\.26, 105\.77\) lies \d+ m north of the search area, "
+                        r"23\.2 km from it: a take-off must be at most 20 km from the area\n", r.stderr), r.stderr
     r = run("plan", "--lat", "21.05", "--lon", "105.77", "--out", str(tmp_path / "c.geojson"), check=False)
     assert r.returncode == 2 and "--start-lat" in r.stderr and "--start-lon" in r.stderr
 

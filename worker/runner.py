@@ -239,7 +239,7 @@ class Worker:
                                      iterations=job.iterations, seed=job.seed, vehicle=vehicle, fixed=fixed,
                                      callback=callback, cancel=cancel, threads=self.threads,
                                      **((job.spec or {}).get("optimizer_options") or {}))
-                    doc = plan_geojson(plan)
+                    doc = plan_geojson(plan, sortie=(job.spec or {}).get("sortie"))
                     if search:
                         add_search(doc, plan, sortie=search["sortie"], earlier=search["earlier"])
                 text = json.dumps(doc, allow_nan=False, separators=(",", ":"))

@@ -34,7 +34,7 @@ from ..errors import InvalidParameter
 from ..flight.flown import takeoff_to_first_leg_s
 from ..flight.vehicle import ArduCopter, Vehicle
 from ..model.camera import Camera
-from ..model.problem import Problem
+from ..model.problem import Problem, outside_by
 
 #: most vehicles in one fleet
 MAX_VEHICLES = 8
@@ -162,6 +162,10 @@ def vehicle_problem(problem: Problem, spec: FleetSpec, i: int) -> Problem:
     if not hasattr(v.vehicle, "autopilot"):
         raise InvalidParameter(f"{p}.vehicle", f"must be ArduCopter or PX4 parameters, got {type(v.vehicle).__name__}")
     t0 = takeoff_time_s(problem, spec, i) + takeoff_to_first_leg_s(v.vehicle, h)
+    where = outside_by(x, y, problem.width_m, problem.height_m)
+    if where:  # a fleet's vehicles take off inside the area (for now; one vehicle's plan may fly a transit in)
+        raise InvalidParameter(f"{p}.start_xy", f"({x:.2f}, {y:.2f}) m lies {where} of the search area "
+                                                f"[0, {problem.width_m:g}] x [0, {problem.height_m:g}] m")
     try:
         return problem.with_(start_xy=(x, y), altitude_m=h, camera=v.camera or problem.camera,
                              rho_max_m=speed * problem.dt_s, rho_min_m=min(problem.rho_min_m, speed * problem.dt_s),

@@ -74,7 +74,9 @@ Why this layout (from the autopilots' sources and documentation):
 - Takeoff: param4 yaw = the heading of the first leg, position = the start.
 - Geofence: the search area grown by ``fence_margin_m`` as one inclusion polygon
   (MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, param1 the vertex count), for the
-  ``.plan`` file's geoFence and the optional fence upload.
+  ``.plan`` file's geoFence and the optional fence upload; from a take-off outside the area,
+  the convex hull of it and the take-off point (grown alike), which holds the transit in and
+  the return.
 """
 from __future__ import annotations
 
@@ -344,8 +346,30 @@ def simplify(waypoints: list[PlanWaypoint], speeds: list[float]) -> tuple[list[P
     return keep_w, keep_s
 
 
+def _hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Convex hull of ``points``, counter-clockwise from the lowest (then leftmost) point (Andrew's chain)."""
+    pts = sorted(set(points), key=lambda p: (p[1], p[0]))
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple[float, float]] = []
+    upper: list[tuple[float, float]] = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
 def _fence(doc: dict, margin_m: float) -> list[tuple[float, float]] | None:
-    """The search area grown by margin_m, as (lat, lon) corners, CCW (SW, SE, NE, NW)."""
+    """The search area grown by margin_m, as (lat, lon) corners, CCW (SW, SE, NE, NW); from a take-off
+    outside the area, the convex hull of that and the take-off point's square of side 2 margin_m (it
+    holds the whole transit in and the return: a straight line between two points of a convex polygon)."""
     problem = _problem(doc)
     frame = (doc.get("plan") or {}).get("frame")
     if not isinstance(frame, dict) or "anchor_lat" not in frame:
@@ -357,6 +381,14 @@ def _fence(doc: dict, margin_m: float) -> list[tuple[float, float]] | None:
     lf = LocalFrame.from_dict(frame)
     xs = [-margin_m, w + margin_m, w + margin_m, -margin_m]
     ys = [-margin_m, -margin_m, h + margin_m, h + margin_m]
+    start = problem.get("start_xy")
+    if isinstance(start, (list, tuple)) and len(start) == 2:
+        x0, y0 = _num(start[0], "plan.problem.start_xy"), _num(start[1], "plan.problem.start_xy")
+        if not (0 <= x0 <= w and 0 <= y0 <= h):  # a take-off outside the area
+            corners = list(zip(xs, ys)) + [(x0 + sx * margin_m, y0 + sy * margin_m) for sx in (-1, 1)
+                                           for sy in (-1, 1)]
+            hull = _hull(corners)
+            xs, ys = [p[0] for p in hull], [p[1] for p in hull]
     lon, lat = lf.to_lonlat(xs, ys)
     return [(float(a), float(b)) for a, b in zip(lat, lon)]
 
@@ -487,7 +519,8 @@ def flight_plan(spec: MissionSpec) -> FlightPlan:
 
 
 def build_fence(doc: dict, *, spec: MissionSpec | None = None) -> list[MissionItem]:
-    """The inclusion geofence of the plan (MAV_MISSION_TYPE_FENCE items, seq 0..3)."""
+    """The inclusion geofence of the plan (MAV_MISSION_TYPE_FENCE items, seq 0..n-1: the area's 4 corners, or
+    the hull of the area and a take-off outside it, :func:`_fence`)."""
     spec = spec if spec is not None else mission_spec(doc)
     if not spec.fence:
         raise InvalidParameter("plan.frame", "the plan has no geographic frame, so no geofence")

@@ -24,6 +24,11 @@ MAX_GRID_SIDE_CELLS = 1_000_000
 MAX_DRIFT_M = 1_000_000.0
 #: Most hypotheses of a mixture target (each costs one J per candidate path, docs/model.md section 9).
 MAX_SCENARIOS = 64
+#: Farthest a take-off point (``start_xy``) may lie from the search area (m): a team launching from a
+#: road or a landing spot; beyond it the transit would be a flight of its own (and the local frame,
+#: centred on the area, less faithful). Only planners that fly a transit accept a start outside the
+#: area (``Optimizer.takeoff_outside``).
+MAX_TAKEOFF_DISTANCE_M = 20_000.0
 
 
 def _finite(name: str, value: float) -> float:
@@ -38,6 +43,13 @@ def _finite(name: str, value: float) -> float:
 
 def _metres(d: float) -> str:
     return f"{d:.0f} m" if d >= 10 else f"{d:.1f} m" if d >= 0.1 else f"{d:.2g} m"
+
+
+def distance_to_area(x: float, y: float, width_m: float, height_m: float) -> float:
+    """Distance (m) from (x, y) to the nearest point of [0, W] x [0, H] (0 inside or on its edge)."""
+    dx = max(-x, 0.0, x - width_m)
+    dy = max(-y, 0.0, y - height_m)
+    return math.hypot(dx, dy)
 
 
 def outside_by(x: float, y: float, width_m: float, height_m: float) -> str | None:
@@ -79,8 +91,9 @@ class Problem:
     """Everything the planner needs, in local units.
 
     width_m, height_m: search area [0, W] x [0, H] (m). cell_m: grid cell side (m).
-    start_xy: UAV start position (m). mu0_xy: last known position of the target,
-    centre of the initial belief (m). sigma_m: belief standard deviation (m).
+    start_xy: UAV start (take-off) position (m): inside the area, or, for planners that fly a transit
+    in (``Optimizer.takeoff_outside``), up to ``MAX_TAKEOFF_DISTANCE_M`` outside it. mu0_xy: last
+    known position of the target, centre of the initial belief (m). sigma_m: belief standard deviation (m).
     target_velocity_xy_mps: target drift velocity (m/s, x east / y north).
     dt_s: time between looks (s). looks: number of looks N. altitude_m: flight
     altitude (m). rho_min_m / rho_max_m: step length limits per look (m);
@@ -137,12 +150,18 @@ class Problem:
                 raise InvalidParameter(name, "must be a pair (x, y)")
             for i, v in enumerate(pair):
                 _finite(f"{name}[{i}]", v)
-        for name in ("start_xy", "mu0_xy"):
-            x, y = getattr(self, name)
-            where = outside_by(x, y, self.width_m, self.height_m)
-            if where:
-                raise InvalidParameter(name, f"({x:.2f}, {y:.2f}) m lies {where} of the search area "
+        x, y = self.mu0_xy
+        where = outside_by(x, y, self.width_m, self.height_m)
+        if where:
+            raise InvalidParameter("mu0_xy", f"({x:.2f}, {y:.2f}) m lies {where} of the search area "
                                              f"[0, {self.width_m:g}] x [0, {self.height_m:g}] m")
+        x, y = self.start_xy  # a take-off outside the area: within reach (planners that fly a transit)
+        d = distance_to_area(x, y, self.width_m, self.height_m)
+        if d > MAX_TAKEOFF_DISTANCE_M:
+            where = outside_by(x, y, self.width_m, self.height_m)
+            raise InvalidParameter("start_xy", f"({x:.2f}, {y:.2f}) m lies {where} of the search area, "
+                                               f"{d / 1000:.3g} km from it; a take-off must be at most "
+                                               f"{MAX_TAKEOFF_DISTANCE_M / 1000:g} km from the area")
         t0 = _finite("t_start_s", self.t_start_s)
         if not 0 <= t0 <= MAX_START_S:
             raise InvalidParameter("t_start_s", f"must be in [0, {MAX_START_S:g}] s after the person was last seen, "
@@ -216,6 +235,11 @@ class Problem:
     def grid_shape(self) -> tuple[int, int]:
         """(nx, ny): number of cells along x and y (the last ones may be partial)."""
         return (math.ceil(self.width_m / self.cell_m - 1e-9), math.ceil(self.height_m / self.cell_m - 1e-9))
+
+    @property
+    def start_outside_m(self) -> float:
+        """How far the take-off point lies outside the search area (m; 0 inside or on its edge)."""
+        return distance_to_area(float(self.start_xy[0]), float(self.start_xy[1]), self.width_m, self.height_m)
 
     @property
     def start_heading_rad(self) -> float:

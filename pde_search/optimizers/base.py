@@ -86,6 +86,10 @@ class Optimizer:
     #: whether it can score its early iterations on a coarser grid (``coarse_cell_m``): it keeps a
     #: population in ``genes`` / ``fitness`` that :meth:`rescore` re-scores at the switch
     supports_coarse: ClassVar[bool] = False
+    #: whether the take-off (``problem.start_xy``) may lie outside the search area: the optimiser's
+    #: first leg is then the transit in (a flight plan's legs; the paper's steps of at most rho_max
+    #: per look start inside the area)
+    takeoff_outside: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -107,6 +111,8 @@ class Optimizer:
             raise InvalidParameter("iterations", f"must be an integer >= 0, got {iterations!r}")
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63):
             raise InvalidParameter("seed", f"must be an integer in [0, 2**63), got {seed!r}")
+        if not getattr(self, "seeds_only", False):  # a pattern laying out another planner's seeds: no check
+            self.check_takeoff(problem)
         self.problem = problem
         self.population_size = int(population)
         self.iterations = int(iterations)
@@ -129,6 +135,19 @@ class Optimizer:
         self.seed_candidates: np.ndarray | None = None
         if self.coarse_cell_m is not None and self.fine_iterations < self.iterations:
             self._use_coarse_grid()
+
+    @classmethod
+    def check_takeoff(cls, problem: Problem) -> None:
+        """:class:`InvalidParameter` naming ``start_xy`` when the take-off lies outside the search area
+        and this optimiser does not fly a transit in (``takeoff_outside``)."""
+        outside = problem.start_outside_m
+        if outside > 0 and not cls.takeoff_outside:
+            from . import ALGORITHMS  # the registry (this module is imported by it)
+
+            ok = sorted(name for name, c in ALGORITHMS.items() if c.takeoff_outside)
+            raise InvalidParameter("start_xy", f"lies {outside:.0f} m outside the search area: {cls.name} plans "
+                                               f"steps that start inside it; a take-off outside the area is "
+                                               f"planned by {', '.join(ok)} (the first leg is the transit in)")
 
     @classmethod
     def check_coarse(cls, problem: Problem, coarse_cell_m, fine_iterations=10) -> tuple[float | None, int]:

@@ -42,6 +42,7 @@ class FlyablePDE(PolarDE):
 
     name = "flyable_pde"
     uses_vehicle = True
+    takeoff_outside = True  # the first leg flies in from a take-off outside the area (legs.py)
 
     def __init__(self, problem, *, vehicle: Vehicle | None = None, legs: int | None = None,
                  seed_fraction: float = 0.1, **kw):
@@ -66,7 +67,8 @@ class FlyablePDE(PolarDE):
         flown = p.with_(rho_max_m=max(v * FLOWN_SPEED_FRACTION * p.dt_s, p.rho_min_m))
         genes = []
         for cls in (ParallelTrack, ExpandingSquare):
-            pattern = cls(flown, population=self.population_size, evaluator=self.evaluator, seed=self.seed)
+            pattern = cls(flown, population=self.population_size, evaluator=self.evaluator, seed=self.seed,
+                          seeds_only=True)
             for _params, vertices in pattern.candidate_paths():
                 genes.append(enc.genes_of_polyline(vertices))
         genes.extend(enc.genes_of_polyline(pts) for pts in self._straight_runs(flown))

@@ -326,6 +326,14 @@ def vehicle_max_speed(vehicle: Vehicle) -> float:
     return float(vehicle.MPC_XY_VEL_MAX)
 
 
+def max_leg_m(problem: Problem) -> float:
+    """Longest leg (m): the area's diagonal, or, from a take-off outside the area, the distance to its
+    farthest corner (so that the first leg, the transit in, can end anywhere in the area)."""
+    (x0, y0), w, h = problem.start_xy, problem.width_m, problem.height_m
+    far = max(math.hypot(cx - x0, cy - y0) for cx in (0.0, w) for cy in (0.0, h))
+    return float(max(math.hypot(w, h), far))
+
+
 class LegEncoding(Encoding):
     """K legs (see the module doc) of one vehicle, scored on its predicted flown looks.
 
@@ -348,7 +356,7 @@ class LegEncoding(Encoding):
         v_max = min(problem.rho_max_m / problem.dt_s, vehicle_max_speed(self.vehicle))
         v_min = min(max(problem.rho_min_m / problem.dt_s, 0.5), v_max)
         self.v_min, self.v_max = v_min, v_max
-        self.rho_leg_max = float(math.hypot(problem.width_m, problem.height_m))
+        self.rho_leg_max = max_leg_m(problem)
         self.autopilot = ARDUPILOT if isinstance(self.vehicle, ArduCopter) else PX4
         if isinstance(self.vehicle, ArduCopter):
             rate_max = math.radians(self.vehicle.ATC_SLEW_YAW / 100.0)

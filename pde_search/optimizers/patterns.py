@@ -147,7 +147,9 @@ class _Pattern(Optimizer):
 
     iterative = False
 
-    def __init__(self, problem, **kw):
+    def __init__(self, problem, *, seeds_only: bool = False, **kw):
+        #: only candidate paths for another planner's seeds (flyable_pde): its take-off may lie outside the area
+        self.seeds_only = bool(seeds_only)
         super().__init__(problem, **kw)
         self.iterations = 0  # deterministic: no iterations, population ignored
         p = problem

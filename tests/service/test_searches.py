@@ -198,7 +198,7 @@ def test_request_errors_name_the_field(client):
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "uav"]
     r = new_sortie(client, sid, takeoff="2024-05-01T09:00:00Z", uav={"start": LKP})
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "takeoff"]
-    r = new_sortie(client, sid, uav={"start": {"lat": 21.06, "lon": LKP["lon"]}})
+    r = new_sortie(client, sid, uav={"start": {"lat": 21.30, "lon": LKP["lon"]}})  # > 20 km (issue 21)
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "uav", "start"]
     r = new_sortie(client, sid, uav={"start": LKP}, looks=40, dt_s=2.0)
     assert r.status_code == 202, r.text
