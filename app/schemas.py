@@ -299,14 +299,15 @@ class MissionView(BaseModel):
                                                     "last seen")
     climb_s: float | None = Field(None, description="the whole sortie: climb at the take-off point to the "
                                   "mission altitude (s)")
-    transit_s: float | None = Field(None, description="transit in from a take-off outside the area: the first "
-                                    "leg (s; 0 from inside the area); part of duration_s, camera running")
+    transit_s: float | None = Field(None, description="transit in from a take-off outside the area: from the "
+                                    "first leg's start until the vehicle enters the area (s; 0 from inside it); "
+                                    "part of duration_s, camera running")
     search_s: float | None = Field(None, description="the rest of the mission, the search legs (s)")
     return_s: float | None = Field(None, description="return to launch from the mission's end (s)")
     descent_s: float | None = Field(None, description="descent and landing at the take-off point (s)")
     total_s: float | None = Field(None, description="take-off to landing: climb + duration_s + return + "
                                   "descent (s)")
-    transit_m: float | None = Field(None, description="length of the transit in (m)")
+    transit_m: float | None = Field(None, description="distance flown in transit to the area (m)")
     return_m: float | None = Field(None, description="length of the return to launch (m)")
     takeoff_outside_m: float | None = Field(None, description="how far the take-off lies outside the area (m)")
     endurance_s: float | None = Field(None, description="uav.endurance_s the sortie was planned for (s)")

@@ -172,7 +172,7 @@ def test_a_plan_from_800_m_outside_fits_its_battery_and_reports_the_sortie():
                      threads=1)
     t = sortie_times(p, v, plan.flight)
     assert t["total_s"] <= 600 - 120
-    assert t["transit_s"] > 0 and t["transit_m"] >= 800 - 1e-6
+    assert 0 < t["transit_s"] <= plan.flight.trajectory.reached_s[0] and 798 <= t["transit_m"] <= 801  # within 1 m
     assert t["total_s"] == pytest.approx(t["climb_s"] + t["transit_s"] + t["search_s"] + t["return_s"]
                                          + t["descent_s"])
     m = plan_geojson(plan, sortie={"endurance_s": 600.0, "reserve_s": 120.0})["plan"]["mission"]

@@ -8,7 +8,8 @@ A sortie, in the order it is flown (the same timing as the fleet's timeline,
 2. the mission from t0, as the flight model predicts it: from a take-off outside the search
    area its first leg is the transit in (it ends where the search begins, the optimiser's
    first waypoint, always in the area), then the search legs; the camera takes a photo every
-   dt from t0, in transit too, for at most N looks (the time budget N dt); the budget cut
+   dt from t0, in transit too (the transit reported is the time until the vehicle enters the
+   area), for at most N looks (the time budget N dt); the budget cut
    ends a route within :func:`mission_tail_s` of N dt (:mod:`pde_search.optimizers.legs`);
 3. the return to launch: a straight line from the mission's end to the take-off point at the
    RTL speed (:func:`pde_search.fleet.timeline.rtl_speed_mps`; in wind, that speed less the
@@ -25,6 +26,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from ..errors import InvalidParameter
 from .flown import takeoff_to_first_leg_s
@@ -140,17 +143,46 @@ def sortie_budget(problem, vehicle: Vehicle, endurance_s, reserve_s=None, *, max
     return SortieBudget(e, r, climb, tail, back, down, int(n))
 
 
+#: time step (s) at which the transit's entry into the area is found on the predicted trajectory
+ENTRY_STEP_S = 0.05
+
+
+#: how close to the area (m) the vehicle counts as in it (the autopilot cuts a corner on the area's edge)
+ENTRY_TOLERANCE_M = 1.0
+
+
+def transit_in(problem, flight) -> tuple[float, float]:
+    """(s, m): how long the mission flies from t0 until the vehicle enters the search area (within
+    ENTRY_TOLERANCE_M of it), and how far it flew to get there; (0, 0) from a take-off inside. The first
+    leg from a take-off outside ends in the area, so the transit ends by that leg's end at the latest;
+    a budget that ended in transit (the first waypoint, its cut, outside the area): the whole mission."""
+    traj, plan = flight.trajectory, flight.plan
+    if problem.start_outside_m <= 0 or not plan.legs:
+        return 0.0, 0.0
+    x1, y1 = plan.waypoints_xy[1]
+    w, h = problem.width_m, problem.height_m
+    end = float(traj.duration_s)
+    cut = not (0 <= x1 <= w and 0 <= y1 <= h)
+    if not cut:
+        end = min(float(traj.reached_s[0]), end)
+    t = np.append(np.arange(0.0, end, ENTRY_STEP_S), end)
+    poses = traj.sample(t)
+    tol = ENTRY_TOLERANCE_M
+    inside = (poses.x_m >= -tol) & (poses.x_m <= w + tol) & (poses.y_m >= -tol) & (poses.y_m <= h + tol)
+    k = int(np.argmax(inside)) if inside.any() and not cut else len(t) - 1
+    return float(t[k]), float(np.hypot(np.diff(poses.x_m[:k + 1]), np.diff(poses.y_m[:k + 1])).sum())
+
+
 def sortie_times(problem, vehicle: Vehicle, flight) -> dict:
-    """The predicted sortie of a plan (s, m): climb, transit in (the first leg from a take-off
-    outside the area), search (the rest of the mission), return (from the mission's end to the
-    take-off point), descent; their total, and the transit and return distances."""
+    """The predicted sortie of a plan (s, m): climb, transit in (from a take-off outside the area,
+    until the vehicle enters it: :func:`transit_in`), search (the rest of the mission), return (from
+    the mission's end to the take-off point), descent; their total, and the transit and return
+    distances."""
     traj, plan = flight.trajectory, flight.plan
     climb = takeoff_to_first_leg_s(vehicle, problem.altitude_m)
     duration = float(traj.duration_s)
     wxy = plan.waypoints_xy
-    outside = problem.start_outside_m > 0 and len(plan.legs) > 0
-    transit = min(float(traj.reached_s[0]), duration) if outside else 0.0
-    transit_m = float(math.hypot(*(wxy[1] - wxy[0]))) if outside else 0.0
+    transit, transit_m = transit_in(problem, flight)
     end = wxy[-1]
     home_m = float(math.hypot(end[0] - problem.start_xy[0], end[1] - problem.start_xy[1]))
     back = home_m / return_speed_mps(vehicle)

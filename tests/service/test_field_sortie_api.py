@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 import subprocess
 import sys
@@ -58,7 +59,7 @@ def test_a_take_off_outside_the_area_plans(client, sqlite_url, metres):
     doc = client.get(r.headers["location"] + ".geojson").json()
     m = doc["plan"]["mission"]
     assert m["takeoff_outside_m"] == pytest.approx(metres, abs=1e-6)
-    assert m["transit_s"] > 0 and m["transit_m"] >= metres
+    assert m["transit_s"] > 0 and metres - 1 <= m["transit_m"] <= math.hypot(metres, W / 2) + 1  # to the edge
     assert m["total_s"] == pytest.approx(m["climb_s"] + m["duration_s"] + m["return_s"] + m["descent_s"])
     first = next(f for f in doc["features"] if f["properties"]["kind"] == "waypoint")
     assert first["geometry"]["coordinates"] == pytest.approx([start_south(metres)["lon"],
