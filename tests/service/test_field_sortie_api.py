@@ -155,3 +155,22 @@ def test_the_cli_plans_a_take_off_outside_with_a_battery(tmp_path):
     r = subprocess.run([*CLI, "plan", "--scenario", "1", "--endurance", "600", "--out", str(tmp_path / "y")],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 2 and "--endurance" in r.stderr
+
+
+def test_a_search_sortie_takes_off_outside_the_area_with_its_own_battery(client, sqlite_url):
+    r = client.post("/searches", json={"last_seen": "2024-05-01T09:40:00Z", "last_known": dict(CENTRE),
+                                       "search_area": {"center": dict(CENTRE), "width_m": W, "height_m": H},
+                                       "target": {"speed_mps": 0.5, "course_deg": 20, "sigma_m": 60}})
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    uav = {"start": start_south(800.0), "altitude_m": 30, "max_speed_mps": 8, "endurance_s": 420}
+    r = client.post(f"/searches/{sid}/sorties", json={"takeoff": "2024-05-01T10:00:00Z", "uav": uav,
+                                                      "optimizer": {"population": 12, "iterations": 2, "seed": 1}})
+    assert r.status_code == 202, r.text
+    plan = client.get(r.json()["links"]["plan"]).json()
+    assert plan["problem"]["start_xy"] == pytest.approx([W / 2, -800.0], abs=1e-6)
+    assert 50 < plan["problem"]["looks"] < 300 and plan["request"]["uav"]["reserve_s"] == 84.0
+    _run_one(sqlite_url)
+    doc = client.get(r.json()["links"]["plan"] + ".geojson").json()
+    m = doc["plan"]["mission"]
+    assert m["total_s"] <= 420 - 84 and m["transit_s"] > 0 and doc["plan"]["search"]["sortie"] == 1
