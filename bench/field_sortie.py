@@ -124,7 +124,6 @@ def main() -> int:
     for offset in OFFSETS_M:
         job = build_job(CustomPlanRequest.model_validate(request(offset, args.population, args.iterations,
                                                                  args.seed)), Budgets())
-        plan(job, 1)  # compiled and cached: the timed runs below are a worker's
         _, doc, t1 = plan(job, 1)
         _, doc_all, t_all = plan(job, None)
         m = doc["plan"]["mission"]
