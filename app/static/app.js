@@ -510,7 +510,7 @@ function showSummary(doc) {
   const after = b ? b.t_since_last_seen_s : p.problem.t_start_s;
   $("#belief-note").textContent = `${p.algorithm}, seed ${p.seed}. ` +
     (m ? `${m.looks} photos along ${m.legs} legs, flight ${formatDuration(m.duration_s)} ` +
-         `(budget ${formatDuration(m.budget_s)}). ` : `${p.problem.looks} looks. `) +
+         `(budget ${formatDuration(m.budget_s)}). ` + sortieNote(m) : `${p.problem.looks} looks. `) +
     "First leg " + (after > 0 ? `${formatDuration(after)} after last seen` : "when last seen") +
     (b ? `: ${(100 * b.mass_in_area).toFixed(0)} % of the belief inside the area.` : ".") +
     (p.search ? ` Sortie ${p.search.sortie} of a search: conditional J ${p.search.conditional_detection_probability.toFixed(4)}` +
@@ -553,6 +553,19 @@ async function uploadFleet() {
   } finally {
     $("#fleet-upload").disabled = false;
   }
+}
+
+/* The whole sortie of plan.mission (issue 21): take-off to landing, against the battery when one was given. */
+function sortieNote(m) {
+  if (m.total_s === undefined || m.total_s === null) return "";
+  const parts = [`climb ${formatDuration(m.climb_s)}`];
+  if (m.transit_s > 0) parts.push(`transit ${formatDuration(m.transit_s)} (${Math.round(m.transit_m)} m)`);
+  parts.push(`search ${formatDuration(m.search_s)}`, `return ${formatDuration(m.return_s)}`,
+             `landing ${formatDuration(m.descent_s)}`);
+  const battery = m.endurance_s === null || m.endurance_s === undefined ? "" :
+    `; battery ${formatDuration(m.endurance_s)}, ${formatDuration(m.endurance_left_s)} left on landing ` +
+    `(reserve ${formatDuration(m.reserve_s)})`;
+  return `Sortie ${formatDuration(m.total_s)} from take-off to landing: ${parts.join(", ")}${battery}. `;
 }
 
 function formatDuration(s) {

@@ -212,6 +212,8 @@ def test_plan_on_the_map_in_a_real_browser(browser, server, vehicle, tmp_path):
     assert count(page, "#chart polyline.curve") == 1
     assert len(page.get_attribute("#chart polyline.curve", "points").split()) == looks + 1
     j = float(page.inner_text("#j-value"))
+    assert re.search(r"Sortie \d+ (s|min) from take-off to landing: climb \d+ s, search ",  # issue 21
+                     page.inner_text("#belief-note")), page.inner_text("#belief-note")
     plan = api.get(f"/plans/{plan_id}").json()
     assert plan["name"] == "browser test" and round(plan["result"]["detection_probability"], 4) == j
     # one minute from last seen to take-off, then the climb to 12 m before the first leg
@@ -271,6 +273,25 @@ def test_plan_on_the_map_in_a_real_browser(browser, server, vehicle, tmp_path):
 
     assert errors == []
     assert requests.foreign == [], f"the page requested other hosts: {requests.foreign}"
+    page.context.close()
+
+
+def test_a_take_off_outside_the_area_with_a_battery_in_a_real_browser(browser, server):
+    """Issue 21: the team at a road 300 m south of the area, a 10-minute battery; the note says the sortie."""
+    page, requests, errors = signed_in_page(browser, server)
+    place_search(page)
+    lat = float(page.input_value("[data-path='search_area.center.lat']"))
+    height = float(page.input_value("[data-path='search_area.height_m']"))
+    fill(page, uav__start__lat=round(lat - (height / 2 + 300) / 111_320, 7), uav__altitude_m=20,
+         uav__endurance_s=600, optimizer__population=12, optimizer__iterations=2, optimizer__seed=3)
+    page.click("#plan-button")
+    page.wait_for_selector("#result-status.succeeded", timeout=60000)
+    page.wait_for_selector("#result-body:not([hidden])")
+    note = page.inner_text("#belief-note")
+    m = re.search(r"Sortie \d+ min from take-off to landing: climb \d+ s, transit \d+ s \((\d+) m\), search ", note)
+    assert m and 295 <= int(m.group(1)) <= 330, note  # 300 m south, to within 1 m of the area's edge
+    assert re.search(r"battery 10 min, \d+ min left on landing \(reserve 2 min\)", note), note
+    assert errors == [] and requests.foreign == []
     page.context.close()
 
 
