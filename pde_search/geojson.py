@@ -15,6 +15,8 @@ A FeatureCollection with a top-level foreign member ``plan`` and features whose
   reached, seconds after the first leg starts);
 - ``flown_track``: the trajectory the flight model predicts (LineString at 2 Hz, with
   ``t_s`` and ``heading_deg`` per vertex);
+- ``transit`` (a take-off outside the area only): the flown track until the vehicle enters the
+  area; ``return``: the return to launch from the mission's end (:func:`sortie_features`);
 - ``look`` (index 1..n): where each photo is taken, facing where (``heading_deg``), when
   (``t_s`` after the first leg starts), with its ``p_d`` and the ``cumulative_detection``
   after it; ``footprint``: each look's camera footprint (property ``look``);
@@ -55,7 +57,9 @@ from .planner import Plan
 
 FORMAT = 2
 FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "belief_region", "path", "waypoint",
-                 "flown_track", "look", "footprint", "ideal_path")
+                 "flown_track", "return", "look", "footprint", "ideal_path")
+#: the kinds a take-off outside the search area adds (:func:`sortie_features`)
+TAKEOFF_OUTSIDE_KINDS = ("transit",)
 #: the kinds a mixture target's plan adds (and it has no belief_region)
 MIXTURE_KINDS = ("scenario_track",)
 #: probabilities of the belief regions written into every plan
@@ -100,6 +104,32 @@ def scenario_rows(plan: Plan) -> list[dict] | None:
                      "sigma_m": float(sc.sigma_m), "velocity_xy_mps": [vx, vy],
                      **{key: rep[key] for key in ("pod", "posterior_weight", "weight_before") if key in rep}})
     return rows
+
+
+def sortie_features(plan: Plan) -> list[dict]:
+    """The way in and out (issue 21): ``transit`` (from a take-off outside the area, the predicted
+    track until the vehicle enters it: ``duration_s``, ``length_m``; none from inside) and ``return``
+    (the return to launch, a straight line from the mission's end to the take-off point at the
+    return speed: ``duration_s``, ``length_m``, ``speed_mps``)."""
+    from .flight.sortie import return_speed_mps, transit_in
+
+    problem, frame, flight = plan.problem, plan.frame, plan.flight
+    vehicle_index = int(flight.looks.vehicle[0]) if len(flight.looks) else 0
+    out = []
+    transit_s, transit_m = transit_in(problem, flight)
+    if transit_s > 0:
+        t = np.linspace(0.0, transit_s, int(min(max(transit_s * TRACK_RATE_HZ, 1), MAX_TRACK_VERTICES)) + 1)
+        poses = flight.trajectory.sample(t)
+        out.append(_feature({"type": "LineString", "coordinates": _lonlat(frame, poses.x_m, poses.y_m)},
+                            kind="transit", duration_s=float(transit_s), length_m=float(transit_m),
+                            vehicle=vehicle_index))
+    end = flight.plan.waypoints_xy[-1]
+    (x0, y0), speed = problem.start_xy, return_speed_mps(plan.vehicle)
+    length = float(np.hypot(end[0] - x0, end[1] - y0))
+    out.append(_feature({"type": "LineString", "coordinates": _lonlat(frame, [end[0], x0], [end[1], y0])},
+                        kind="return", duration_s=length / speed, length_m=length, speed_mps=float(speed),
+                        vehicle=vehicle_index))
+    return out
 
 
 def mission_report(plan: Plan, sortie: dict | None = None) -> dict:
@@ -210,6 +240,7 @@ def plan_geojson(plan: Plan, *, sortie: dict | None = None) -> dict:
                              kind="flown_track", t_s=[round(float(t), 3) for t in track.t_s],
                              heading_deg=[round(float(v), 2) for v in track.heading_deg],
                              duration_s=float(traj.duration_s), vehicle=vehicle_index))
+    features += sortie_features(plan)
     look_xy = _lonlat(frame, looks.x_m, looks.y_m) if len(looks) else []
     for i in range(len(looks)):
         t = float(looks.t_s[i] - problem.t_start_s)

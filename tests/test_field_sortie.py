@@ -175,11 +175,21 @@ def test_a_plan_from_800_m_outside_fits_its_battery_and_reports_the_sortie():
     assert 0 < t["transit_s"] <= plan.flight.trajectory.reached_s[0] and 798 <= t["transit_m"] <= 801  # within 1 m
     assert t["total_s"] == pytest.approx(t["climb_s"] + t["transit_s"] + t["search_s"] + t["return_s"]
                                          + t["descent_s"])
-    m = plan_geojson(plan, sortie={"endurance_s": 600.0, "reserve_s": 120.0})["plan"]["mission"]
+    doc = plan_geojson(plan, sortie={"endurance_s": 600.0, "reserve_s": 120.0})
+    m = doc["plan"]["mission"]
+    (transit,) = [f for f in doc["features"] if f["properties"]["kind"] == "transit"]
+    (back,) = [f for f in doc["features"] if f["properties"]["kind"] == "return"]
+    assert transit["properties"]["duration_s"] == m["transit_s"] and transit["properties"]["length_m"] == m["transit_m"]
+    assert back["properties"]["length_m"] == pytest.approx(m["return_m"])
+    assert back["properties"]["duration_s"] == pytest.approx(m["return_s"])
+    assert back["geometry"]["coordinates"][-1] == transit["geometry"]["coordinates"][0]  # both at the take-off
     assert m["endurance_s"] == 600.0 and m["reserve_s"] == 120.0
     assert m["endurance_left_s"] == pytest.approx(600 - m["total_s"]) and m["endurance_left_s"] >= 120
     assert m["takeoff_outside_m"] == pytest.approx(800.0)
     assert m["duration_s"] == pytest.approx(m["transit_s"] + m["search_s"])
-    inside = plan_geojson(make_plan(problem(start=(10.0, 10.0)), LocalFrame.centred(46.6, 7.9, 120, 120),
-                                    population=8, iterations=1, seed=2, vehicle=v, threads=1))["plan"]["mission"]
+    doc = plan_geojson(make_plan(problem(start=(10.0, 10.0)), LocalFrame.centred(46.6, 7.9, 120, 120),
+                                 population=8, iterations=1, seed=2, vehicle=v, threads=1))
+    inside = doc["plan"]["mission"]
     assert inside["transit_s"] == 0.0 and inside["endurance_s"] is None and inside["endurance_left_s"] is None
+    kinds = [f["properties"]["kind"] for f in doc["features"]]
+    assert "transit" not in kinds and kinds.count("return") == 1

@@ -27,6 +27,8 @@ const KINDS = {
     style: { color: "#90a4ae", weight: 1.5, dashArray: "4 4" } },
   path: { z: 50, legend: "mission route (waypoints)", style: { color: "#1565c0", weight: 3 } },
   flown_track: { z: 55, legend: "predicted flown track", style: { color: "#ef6c00", weight: 2.5 } },
+  transit: { z: 56, legend: "transit in from the take-off", style: { color: "#6d4c41", weight: 3, dashArray: "10 4" } },
+  return: { z: 54, legend: "return to launch", style: { color: "#6d4c41", weight: 2, dashArray: "3 6" } },
   waypoint: { z: 60, point: true,
     style: (p) => ({ radius: p.index === 0 ? 6 : 2.5, color: "#0d47a1", weight: 1.5, fillColor: p.index === 0 ? "#0d47a1" : "#fff",
       fillOpacity: 1 }) },
@@ -446,6 +448,8 @@ function tooltipText(p) {
   if (kind === "look")
     return `look ${p.index} · t ${p.t_s} s · heading ${Math.round(p.heading_deg)}° · P ${(100 * p.cumulative_detection).toFixed(1)} %`;
   if (kind === "footprint") return `footprint of look ${p.look}`;
+  if (kind === "transit") return `transit in · ${Math.round(p.length_m)} m · ${formatDuration(p.duration_s)}`;
+  if (kind === "return") return `return to launch · ${Math.round(p.length_m)} m · ${formatDuration(p.duration_s)}`;
   if (kind === "belief_region") return `the person is in here with probability ${Math.round(100 * p.probability)} % at take-off`;
   return kind.replace(/_/g, " ");
 }
