@@ -174,3 +174,16 @@ def test_a_search_sortie_takes_off_outside_the_area_with_its_own_battery(client,
     doc = client.get(r.json()["links"]["plan"] + ".geojson").json()
     m = doc["plan"]["mission"]
     assert m["total_s"] <= 420 - 84 and m["transit_s"] > 0 and doc["plan"]["search"]["sortie"] == 1
+
+
+def test_the_worked_field_example_of_the_docs_is_what_the_server_answers(client):
+    from .test_docs_samples import json_blocks
+
+    (req,) = [b for b in json_blocks() if b.get("name") == "hiker overdue, Lauterbrunnen"]
+    r = client.post("/plans", json=req)
+    assert r.status_code == 202, r.text
+    assert client.get(r.headers["location"]).json()["problem"]["looks"] == 577
+    r = client.post("/plans", json={**req, "looks": 600})
+    assert r.status_code == 422
+    assert [e["loc"] for e in r.json()["detail"]] == [["body", "looks"], ["body", "uav", "endurance_s"]]
+    assert "22.5 s more than uav.endurance_s 900 s; at most 577 looks fit" in r.json()["detail"][0]["msg"]
