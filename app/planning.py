@@ -645,6 +645,9 @@ def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Settings | B
         from .fleet_planning import with_fleet
 
         refuse_mixture(job.problem, "a fleet (fleet)")
+        if job.sortie is not None:  # each vehicle's own battery: issue 21, part 5
+            raise RequestInvalid([error(("body", "uav", "endurance_s"), "not for a fleet yet: give looks (each "
+                                        "vehicle's sortie is looks x dt_s)", "unsupported", req.uav.endurance_s)])
         if req.wind.speed_mps > 0 or req.wind.gust_mps > 0:  # the fleet's vehicles are built from its own specs
             raise RequestInvalid([error(("body", "wind"), "a fleet is planned in calm air only (for now): plan "
                                         "without wind, or each vehicle on its own", "invalid_parameter")])

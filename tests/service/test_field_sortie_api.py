@@ -187,3 +187,12 @@ def test_the_worked_field_example_of_the_docs_is_what_the_server_answers(client)
     assert r.status_code == 422
     assert [e["loc"] for e in r.json()["detail"]] == [["body", "looks"], ["body", "uav", "endurance_s"]]
     assert "22.5 s more than uav.endurance_s 900 s; at most 577 looks fit" in r.json()["detail"][0]["msg"]
+
+
+def test_a_fleet_with_a_battery_is_refused_for_now(client):
+    b = body(start_south(17.0), endurance_s=600)
+    lon, lat = FRAME.to_lonlat(20.0, 20.0)
+    b["fleet"] = {"vehicles": [{"name": "a", "start": {"lat": float(lat), "lon": float(lon)}}]}
+    r = client.post("/plans", json=b)
+    assert r.status_code == 422
+    assert [e["loc"] for e in r.json()["detail"]] == [["body", "uav", "endurance_s"]]
