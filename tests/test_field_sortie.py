@@ -125,6 +125,14 @@ def test_bad_endurance_and_reserve_name_the_field():
     assert e.value.field == "endurance_s" and "no time to search" in e.value.reason
 
 
+def test_px4_has_no_endurance_budget_yet():
+    from pde_search.flight.vehicle import PX4
+
+    with pytest.raises(InvalidParameter) as e:
+        sortie_budget(problem(), PX4(), 600)
+    assert e.value.field == "endurance_s" and "px4" in e.value.reason
+
+
 def test_looks_are_the_photos_of_the_time_left():
     p, v = problem(), ArduCopter()
     b = sortie_budget(p, v, 600)
@@ -139,13 +147,18 @@ def test_looks_are_the_photos_of_the_time_left():
     assert sortie_budget(p, v, 36_000, max_looks=2000).looks == 2000
 
 
-@pytest.mark.parametrize("start", [(-800.0, 60.0), (-17.0, 60.0), (30.0, 40.0), (900.0, 700.0)])
-def test_every_route_of_the_budget_fits_the_endurance(start):
+@pytest.mark.parametrize("start,endurance,wind", [((-800.0, 60.0), 600, 0), ((-17.0, 60.0), 600, 0),
+                                                   ((30.0, 40.0), 600, 0), ((900.0, 700.0), 600, 0),
+                                                   ((30.0, 40.0), 300, 0), ((-300.0, 60.0), 420, 6)])
+def test_every_route_of_the_budget_fits_the_endurance(start, endurance, wind):
     """Whatever the genes, climb + the mission as flown (after the budget cut) + the return from its end +
-    the descent <= endurance - reserve: the guarantee the budget's looks are derived for."""
-    v = ArduCopter()
+    the descent <= endurance - reserve: the guarantee the budget's looks are derived for (in a west wind
+    too: its gusts slow the return the budget assumes)."""
+    from pde_search.flight.wind import with_wind
+
+    v = with_wind(ArduCopter(), wind, 270.0, 2.0 if wind else 0.0, min_ground_speed_mps=0.5)
     p0 = problem(start=start)
-    b = sortie_budget(p0, v, 600)
+    b = sortie_budget(p0, v, endurance)
     p = p0.with_(looks=b.looks)
     enc = LegEncoding(p, v)
     rng = np.random.default_rng(11)
@@ -155,7 +168,7 @@ def test_every_route_of_the_budget_fits_the_endurance(start):
         end = (r["wx"][-1], r["wy"][-1])
         back = math.hypot(end[0] - start[0], end[1] - start[1]) / return_speed_mps(v)
         totals.append(b.climb_s + r["duration_s"] + back + b.descent_s)
-    assert max(totals) <= 600 - 120, max(totals)
+    assert max(totals) <= 0.8 * endurance, max(totals)
     assert farthest_return_m(p) >= max(math.hypot(c[0] - start[0], c[1] - start[1])
                                        for c in ((0, 0), (120, 0), (0, 120), (120, 120))) - 1e-9
 

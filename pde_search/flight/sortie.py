@@ -67,13 +67,18 @@ def farthest_return_m(problem) -> float:
 
 
 def mission_tail_s(vehicle: Vehicle, problem) -> float:
-    """Longest a route of ``problem`` flies past its budget N dt (s): the budget cut lets a leg run
-    to the cut time (N dt + the braking time from the top speed) and the vehicle then stops at its
-    end (another braking time), or a hover runs to the next whole second; + 1 s of margin."""
+    """Longest a route of ``problem`` flies past its budget N dt (s), ArduCopter: the budget cut lets a
+    leg run to the cut time (N dt + the braking time from the top speed) and the vehicle then stops at
+    its end (another braking time), or a hover runs to the next whole second and may end with a camera
+    turn of up to half a circle at ATC_SLEW_YAW; + 2 s of margin. Measured over 2500 random routes
+    in each of 12 cases (6 budgets, a take-off inside and 300 m outside): at most 9.2 s past N dt at
+    8 m/s with the defaults (this bound: 16.4 s). PX4's flight model has no such bound (measured up
+    to 39 s past N dt on slow last legs): :func:`sortie_budget` refuses it."""
     from ..optimizers.legs import braking_time_s, vehicle_max_speed
 
     v = min(problem.rho_max_m / problem.dt_s, vehicle_max_speed(vehicle))
-    return 2.0 * braking_time_s(vehicle, v) + 2.0
+    yaw_rate_dps = float(getattr(vehicle, "ATC_SLEW_YAW", 6000.0)) / 100.0
+    return 2.0 * braking_time_s(vehicle, v) + 180.0 / max(yaw_rate_dps, 1.0) + 2.0
 
 
 @dataclass(frozen=True)
@@ -126,6 +131,10 @@ def sortie_budget(problem, vehicle: Vehicle, endurance_s, reserve_s=None, *, max
     looks = floor(search time / dt), at most ``max_looks``. :class:`InvalidParameter` naming
     ``endurance_s`` when not even one look fits, ``reserve_s`` / ``endurance_s`` for bad values."""
     e, r = check_endurance(endurance_s, reserve_s)
+    if vehicle.autopilot != "ardupilot":
+        raise InvalidParameter("endurance_s", f"not for {vehicle.autopilot} yet: its flight model does not bound how "
+                                              "long a mission runs past its last photo (measured up to 39 s); give "
+                                              "looks, or plan for ardupilot")
     climb = takeoff_to_first_leg_s(vehicle, problem.altitude_m)
     tail = mission_tail_s(vehicle, problem)
     back = farthest_return_m(problem) / return_speed_mps(vehicle)

@@ -123,9 +123,14 @@ def test_with_an_endurance_the_looks_are_the_time_left_and_the_sortie_fits(clien
     ({"endurance_s": 600, "reserve_s": 600}, "reserve_s"),
     ({"endurance_s": 600, "reserve_s": -1}, "reserve_s"),
     ({"reserve_s": 60}, "reserve_s"),  # a reserve of no battery
+    ({"endurance_s": 600, "px4": True}, "endurance_s"),  # no bound on PX4's mission end yet
 ])
 def test_bad_endurance_and_reserve_are_422s_naming_the_field(client, uav, field):
-    r = client.post("/plans", json=body(start_south(17.0), **uav))
+    px4 = uav.pop("px4", False)
+    b = body(start_south(17.0), **uav)
+    if px4:
+        b["vehicle"] = {"autopilot": "px4", "params": {}}
+    r = client.post("/plans", json=b)
     assert r.status_code == 422, r.text
     assert [e["loc"] for e in r.json()["detail"]] == [["body", "uav", field]]
 
@@ -182,11 +187,11 @@ def test_the_worked_field_example_of_the_docs_is_what_the_server_answers(client)
     (req,) = [b for b in json_blocks() if b.get("name") == "hiker overdue, Lauterbrunnen"]
     r = client.post("/plans", json=req)
     assert r.status_code == 202, r.text
-    assert client.get(r.headers["location"]).json()["problem"]["looks"] == 577
+    assert client.get(r.headers["location"]).json()["problem"]["looks"] == 574
     r = client.post("/plans", json={**req, "looks": 600})
     assert r.status_code == 422
     assert [e["loc"] for e in r.json()["detail"]] == [["body", "looks"], ["body", "uav", "endurance_s"]]
-    assert "22.5 s more than uav.endurance_s 900 s; at most 577 looks fit" in r.json()["detail"][0]["msg"]
+    assert "25.5 s more than uav.endurance_s 900 s; at most 574 looks fit" in r.json()["detail"][0]["msg"]
 
 
 def test_a_fleet_with_a_battery_is_refused_for_now(client):
