@@ -15,6 +15,8 @@ A FeatureCollection with a top-level foreign member ``plan`` and features whose
   reached, seconds after the first leg starts);
 - ``flown_track``: the trajectory the flight model predicts (LineString at 2 Hz, with
   ``t_s`` and ``heading_deg`` per vertex);
+- ``transit`` (a take-off outside the area only): the flown track until the vehicle enters the
+  area; ``return``: the return to launch from the mission's end (:func:`sortie_features`);
 - ``look`` (index 1..n): where each photo is taken, facing where (``heading_deg``), when
   (``t_s`` after the first leg starts), with its ``p_d`` and the ``cumulative_detection``
   after it; ``footprint``: each look's camera footprint (property ``look``);
@@ -29,7 +31,9 @@ A FeatureCollection with a top-level foreign member ``plan`` and features whose
 number every plan is judged by; = ``detection_probability_flown``),
 ``detection_probability_ideal`` (J of the paper's idealised looks, for the algorithms that
 optimise it; null for flight plans), both cumulative curves, ``mission`` (duration, looks,
-legs, time budget), ``vehicle`` (autopilot and parameters of the prediction), ``belief``
+legs, time budget; the whole sortie: climb, transit in, search, return, descent and total seconds,
+the endurance and what is left of it, :func:`mission_report`), ``vehicle`` (autopilot and
+parameters of the prediction), ``belief``
 (the belief at mission start on a coarse grid, :func:`pde_search.model.regions.coarse_grid`),
 ``frame``, ``problem``, the algorithm's run and ``format`` (2; format 1 plans had one
 waypoint per look and no flown prediction). A mixture target adds ``plan.scenarios`` (the table of
@@ -53,7 +57,9 @@ from .planner import Plan
 
 FORMAT = 2
 FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "belief_region", "path", "waypoint",
-                 "flown_track", "look", "footprint", "ideal_path")
+                 "flown_track", "return", "look", "footprint", "ideal_path")
+#: the kinds a take-off outside the search area adds (:func:`sortie_features`)
+TAKEOFF_OUTSIDE_KINDS = ("transit",)
 #: the kinds a mixture target's plan adds (and it has no belief_region)
 MIXTURE_KINDS = ("scenario_track",)
 #: probabilities of the belief regions written into every plan
@@ -100,8 +106,63 @@ def scenario_rows(plan: Plan) -> list[dict] | None:
     return rows
 
 
-def plan_geojson(plan: Plan) -> dict:
-    """The plan as a GeoJSON FeatureCollection dictionary (JSON-serialisable)."""
+def sortie_features(plan: Plan) -> list[dict]:
+    """The way in and out (issue 21): ``transit`` (from a take-off outside the area, the predicted
+    track until the vehicle enters it: ``duration_s``, ``length_m``; none from inside) and ``return``
+    (the return to launch, a straight line from the mission's end to the take-off point at the
+    return speed: ``duration_s``, ``length_m``, ``speed_mps``)."""
+    from .flight.sortie import return_speed_mps, transit_in
+
+    problem, frame, flight = plan.problem, plan.frame, plan.flight
+    vehicle_index = int(flight.looks.vehicle[0]) if len(flight.looks) else 0
+    out = []
+    transit_s, transit_m = transit_in(problem, flight)
+    if transit_s > 0:
+        t = np.linspace(0.0, transit_s, int(min(max(transit_s * TRACK_RATE_HZ, 1), MAX_TRACK_VERTICES)) + 1)
+        poses = flight.trajectory.sample(t)
+        out.append(_feature({"type": "LineString", "coordinates": _lonlat(frame, poses.x_m, poses.y_m)},
+                            kind="transit", duration_s=float(transit_s), length_m=float(transit_m),
+                            vehicle=vehicle_index))
+    end = flight.plan.waypoints_xy[-1]
+    (x0, y0), speed = problem.start_xy, return_speed_mps(plan.vehicle)
+    length = float(np.hypot(end[0] - x0, end[1] - y0))
+    out.append(_feature({"type": "LineString", "coordinates": _lonlat(frame, [end[0], x0], [end[1], y0])},
+                        kind="return", duration_s=length / speed, length_m=length, speed_mps=float(speed),
+                        vehicle=vehicle_index))
+    return out
+
+
+def mission_report(plan: Plan, battery: dict | None = None) -> dict:
+    """``plan.mission``: the mission from t0 (duration, budget, looks, legs, the camera), and the whole
+    sortie the flight model predicts (:func:`pde_search.flight.sortie.sortie_times`: climb, transit in,
+    search, return, descent, total, in s; the transit and return in m); with the ``battery``
+    (endurance_s, reserve_s) also what is left of it on landing (endurance_left_s = endurance - total,
+    at least the reserve; null without a battery)."""
+    from .flight.sortie import sortie_times
+
+    problem, fplan, traj, looks = plan.problem, plan.flight.plan, plan.flight.trajectory, plan.flight.looks
+    report = {
+        "duration_s": float(traj.duration_s),
+        "budget_s": float(problem.looks * problem.dt_s),
+        "looks": len(looks),
+        "legs": len(fplan.legs),
+        "dt_s": float(problem.dt_s),
+        "camera": "a photo every dt_s from the start of the first leg",
+        "t0_after_last_seen_s": float(problem.t_start_s),
+    }
+    times = sortie_times(problem, plan.vehicle, plan.flight)
+    report.update(times)
+    e = r = left = None
+    if battery is not None:
+        e, r = float(battery["endurance_s"]), float(battery["reserve_s"])
+        left = e - times["total_s"]
+    report.update(endurance_s=e, reserve_s=r, endurance_left_s=left)
+    return report
+
+
+def plan_geojson(plan: Plan, *, battery: dict | None = None) -> dict:
+    """The plan as a GeoJSON FeatureCollection dictionary (JSON-serialisable); battery: the battery it was
+    planned for ({"endurance_s", "reserve_s"}, :func:`mission_report`), or None."""
     problem, frame, res, flight = plan.problem, plan.frame, plan.result, plan.flight
     mixture = len(problem.scenarios) > 1
     shown = problem.scenario_problems()[0][1] if not mixture else problem  # one scenario: that target
@@ -179,6 +240,7 @@ def plan_geojson(plan: Plan) -> dict:
                              kind="flown_track", t_s=[round(float(t), 3) for t in track.t_s],
                              heading_deg=[round(float(v), 2) for v in track.heading_deg],
                              duration_s=float(traj.duration_s), vehicle=vehicle_index))
+    features += sortie_features(plan)
     look_xy = _lonlat(frame, looks.x_m, looks.y_m) if len(looks) else []
     for i in range(len(looks)):
         t = float(looks.t_s[i] - problem.t_start_s)
@@ -207,15 +269,7 @@ def plan_geojson(plan: Plan) -> dict:
             "detection_probability_ideal": float(res.fitness) if plan.idealised else None,
             "cumulative_detection": curve,
             "cumulative_detection_ideal": _floats(res.curve) if plan.idealised else None,
-            "mission": {
-                "duration_s": float(traj.duration_s),
-                "budget_s": float(problem.looks * dt),
-                "looks": len(looks),
-                "legs": len(fplan.legs),
-                "dt_s": float(dt),
-                "camera": "a photo every dt_s from the start of the first leg",
-                "t0_after_last_seen_s": float(problem.t_start_s),
-            },
+            "mission": mission_report(plan, battery),
             # the vehicle (with validated: false for PX4, whose model no flight has checked) and the wind
             # the plan was made for, with each leg's modelled ground speed (pde_search.flight.wind)
             "vehicle": vehicle_report(plan.vehicle), "wind": wind_report(plan.vehicle, fplan),

@@ -4,7 +4,8 @@ A *job* is what a row of the service's plans table holds, or what ``pde-search p
 a request: a problem (``Problem.to_dict``: metres, seconds, radians), its local frame (WGS84 <->
 local metres), the optimiser's budget (algorithm, population, iterations, seed) and a JSON ``spec``
 with the rest: the vehicle (``{"autopilot", "params"}`` in the autopilot's own units), the
-optimiser's options, and the kind's own part (a sortie's fixed looks and search context, a fleet's
+optimiser's options, the battery a plan is reported against (``{"endurance_s", "reserve_s"}``, issue
+21), and the kind's own part (a sortie's fixed looks and search context, a fleet's
 vehicles). Its *kind* is decided once, where the job is made (the service's builders set
 ``JobSpec.kind``; the CLI from its request and ``--after``), and travels with it: the ``kind``
 column of the plans table (migration 0004). The worker, the CLI and the warm-up look the kind up
@@ -178,7 +179,7 @@ def plan_job(job: Job, ctx: Context) -> dict:
     """One vehicle, one sortie: ``make_plan`` (the optimiser, then the flight model's prediction)."""
     from .geojson import plan_geojson
 
-    return plan_geojson(_make_plan(job, ctx))
+    return plan_geojson(_make_plan(job, ctx), battery=job.spec.get("battery"))
 
 
 def _sortie_summary(doc: dict) -> dict:
@@ -208,7 +209,7 @@ def sortie_job(job: Job, ctx: Context) -> dict:
 
     search = job.spec["search"]
     plan = _make_plan(job, ctx, fixed=Looks.from_dict(job.spec["fixed"]))
-    doc = plan_geojson(plan)
+    doc = plan_geojson(plan, battery=job.spec.get("battery"))
     add_search(doc, plan, sortie=search["sortie"], earlier=search["earlier"])
     return doc
 

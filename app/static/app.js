@@ -27,6 +27,8 @@ const KINDS = {
     style: { color: "#90a4ae", weight: 1.5, dashArray: "4 4" } },
   path: { z: 50, legend: "mission route (waypoints)", style: { color: "#1565c0", weight: 3 } },
   flown_track: { z: 55, legend: "predicted flown track", style: { color: "#ef6c00", weight: 2.5 } },
+  transit: { z: 56, legend: "transit in from the take-off", style: { color: "#6d4c41", weight: 3, dashArray: "10 4" } },
+  return: { z: 54, legend: "return to launch", style: { color: "#6d4c41", weight: 2, dashArray: "3 6" } },
   waypoint: { z: 60, point: true,
     style: (p) => ({ radius: p.index === 0 ? 6 : 2.5, color: "#0d47a1", weight: 1.5, fillColor: p.index === 0 ? "#0d47a1" : "#fff",
       fillOpacity: 1 }) },
@@ -474,6 +476,8 @@ function tooltipText(p) {
   if (kind === "look")
     return `look ${p.index} · t ${p.t_s} s · heading ${Math.round(p.heading_deg)}° · P ${(100 * p.cumulative_detection).toFixed(1)} %`;
   if (kind === "footprint") return `footprint of look ${p.look}`;
+  if (kind === "transit") return `transit in · ${Math.round(p.length_m)} m · ${formatDuration(p.duration_s)}`;
+  if (kind === "return") return `return to launch · ${Math.round(p.length_m)} m · ${formatDuration(p.duration_s)}`;
   if (kind === "belief_region") return `the person is in here with probability ${Math.round(100 * p.probability)} % at take-off`;
   return kind.replace(/_/g, " ");
 }
@@ -538,7 +542,7 @@ function showSummary(doc) {
   const after = b ? b.t_since_last_seen_s : p.problem.t_start_s;
   $("#belief-note").textContent = `${p.algorithm}, seed ${p.seed}. ` +
     (m ? `${m.looks} photos along ${m.legs} legs, flight ${formatDuration(m.duration_s)} ` +
-         `(budget ${formatDuration(m.budget_s)}). ` : `${p.problem.looks} looks. `) +
+         `(budget ${formatDuration(m.budget_s)}). ` + sortieNote(m) : `${p.problem.looks} looks. `) +
     "First leg " + (after > 0 ? `${formatDuration(after)} after last seen` : "when last seen") +
     (b ? `: ${(100 * b.mass_in_area).toFixed(0)} % of the belief inside the area.` : ".") +
     (p.search ? ` Sortie ${p.search.sortie} of a search: conditional J ${p.search.conditional_detection_probability.toFixed(4)}` +
@@ -582,6 +586,19 @@ async function uploadFleet() {
   } finally {
     $("#fleet-upload").disabled = false;
   }
+}
+
+/* The whole sortie of plan.mission (issue 21): take-off to landing, against the battery when one was given. */
+function sortieNote(m) {
+  if (m.total_s === undefined || m.total_s === null) return "";
+  const parts = [`climb ${formatDuration(m.climb_s)}`];
+  if (m.transit_s > 0) parts.push(`transit ${formatDuration(m.transit_s)} (${Math.round(m.transit_m)} m)`);
+  parts.push(`search ${formatDuration(m.search_s)}`, `return ${formatDuration(m.return_s)}`,
+             `landing ${formatDuration(m.descent_s)}`);
+  const battery = m.endurance_s === null || m.endurance_s === undefined ? "" :
+    `; battery ${formatDuration(m.endurance_s)}, ${formatDuration(m.endurance_left_s)} left on landing ` +
+    `(reserve ${formatDuration(m.reserve_s)})`;
+  return `Sortie ${formatDuration(m.total_s)} from take-off to landing: ${parts.join(", ")}${battery}. `;
 }
 
 function formatDuration(s) {
