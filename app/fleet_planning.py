@@ -25,6 +25,7 @@ from pde_search.model.fitness import runs_per_look
 from pde_search.model.problem import outside_by
 
 from .fleet_schemas import FleetRequest
+from .request_checks import check_budget, check_sensor
 from .request_errors import RequestInvalid, error
 
 #: the only algorithm that plans a fleet (its vehicles fly their own flight model's looks)
@@ -42,8 +43,6 @@ def fleet_location(field: str) -> tuple:
 
 def with_fleet(job, req, settings):
     """``job`` (app.planning.JobSpec) with its fleet, checked; raises RequestInvalid (422)."""
-    from .planning import check_budget, check_sensor  # app.planning calls this module
-
     try:
         fr = FleetRequest.model_validate(req.fleet, strict=True)
     except ValidationError as exc:

@@ -7,7 +7,6 @@ same 422 entries, naming the request field (e.g. ``uav.start``, ``camera.tilt_de
 """
 from __future__ import annotations
 
-import math
 import re
 import secrets
 from dataclasses import dataclass, field
@@ -24,7 +23,6 @@ from pde_search.flight.wind import with_wind
 from pde_search.geo import LocalFrame, check_one_side_of_the_antimeridian
 from pde_search.model.belief import check_belief
 from pde_search.model.camera import Camera
-from pde_search.model.fitness import runs_per_look
 from pde_search.model.mixture import (
     Hypothesis,
     diffused_sigma,
@@ -43,6 +41,7 @@ from pde_search.model.problem import (
 )
 from pde_search.presets import get_preset
 
+from .request_checks import Budgets, check_budget, check_sensor
 from .request_errors import RequestInvalid, error
 from .schemas import CustomPlanRequest, PresetPlanRequest, Target
 
@@ -228,59 +227,6 @@ def effective_budget(algorithm: str, population: int, iterations: int) -> tuple[
     return PATTERN_CANDIDATES, 0
 
 
-@dataclass(frozen=True)
-class Budgets:
-    """The compute limits a request is checked against (the service's come from
-    :class:`app.settings.Settings`, PDE_COMPUTE_BUDGET / PDE_ITERATION_BUDGET); unlimited by default."""
-
-    compute_budget: float = math.inf
-    iteration_budget: float = math.inf
-
-
-def check_budget(problem: Problem, population: int, iterations: int, settings: Settings | Budgets) -> None:
-    """Refuse work that would run for hours: looks x population x (iterations+1) x runs per look.
-
-    The evaluator's work is proportional to runs (a look's covered cells on one grid row), about
-    the footprint's extent across the rows / cell per look (``runs_per_look``), not to its cells.
-    """
-    rows = runs_per_look(problem)
-    k = max(len(problem.scenarios), 1)  # a mixture target: one J per scenario
-    per_iteration = problem.looks * population * rows * k
-    total = per_iteration * (iterations + 1)
-    per = f"runs per look {rows:.1f}" + (f" x scenarios {k}" if k > 1 else "")
-    what = (f"looks {problem.looks} x population {population} x (iterations {iterations} + 1) x {per} = "
-            f"{total:.3g}")
-    if total > settings.compute_budget:
-        raise RequestInvalid([error(
-            ("body", "optimizer"),
-            f"compute budget exceeded: {what} > budget {settings.compute_budget:.3g} (PDE_COMPUTE_BUDGET); "
-            "use fewer iterations, a smaller population, fewer looks or a coarser grid.cell_m",
-            "budget_exceeded")])
-    if per_iteration > settings.iteration_budget:
-        raise RequestInvalid([error(
-            ("body", "optimizer", "population"),
-            f"compute budget of one iteration exceeded: looks {problem.looks} x population {population} x "
-            f"{per} = {per_iteration:.3g} > {settings.iteration_budget:.3g} "
-            "(PDE_ITERATION_BUDGET); use a smaller population, fewer looks or a coarser grid.cell_m",
-            "budget_exceeded")])
-
-
-def check_sensor(problem: Problem) -> None:
-    """The service's rules for a camera the core can compute but that cannot search (422)."""
-    shape = problem.footprint
-    if problem.camera.target_area_m2 > shape.area_m2:
-        raise RequestInvalid([error(("body", "target", "area_m2"),
-                                    f"the target ({problem.camera.target_area_m2:g} m^2) is larger than the camera "
-                                    f"footprint it is to be seen in ({shape.area_m2:.4g} m^2 at "
-                                    f"{problem.altitude_m:g} m)", "invalid_parameter")])
-    if shape.area_m2 < problem.cell_m**2:
-        raise RequestInvalid([error(("body", "grid", "cell_m"),
-                                    f"a grid cell ({problem.cell_m:g} m x {problem.cell_m:g} m) is larger than the "
-                                    f"camera footprint ({shape.area_m2:.3g} m^2 at {problem.altitude_m:g} m): no "
-                                    "look could cover a cell; use a smaller cell_m or fly higher",
-                                    "invalid_parameter")])
-
-
 def check_geometry(problem: Problem, frame: LocalFrame) -> None:
     """Refuse areas whose plan files would cross the antimeridian (see docs/service.md)."""
     t_end = problem.t_start_s + problem.looks * problem.dt_s
@@ -339,9 +285,11 @@ def resolve_last_seen(last_seen: float | str | None, takeoff: str | None,
     return t, start.isoformat()
 
 
-def _position_errors(frame: LocalFrame, w: float, h: float, points: dict, takeoff=None) -> list[dict]:
+def _position_errors(frame: LocalFrame, w: float, h: float, points: dict, takeoff=None,
+                     algorithm: str | None = None) -> list[dict]:
     """Positions outside the area, in the user's terms: lat/lon and metres (and direction) from the area;
-    ``takeoff`` (uav.start) may lie outside it, up to MAX_TAKEOFF_DISTANCE_M away."""
+    ``takeoff`` (uav.start) may lie outside it, up to MAX_TAKEOFF_DISTANCE_M away, when ``algorithm`` flies
+    a transit in (so that one 422 names every position that is wrong)."""
     errs = []
     for loc, p in points.items():
         x, y = _local(frame, p, w, h)
@@ -356,6 +304,11 @@ def _position_errors(frame: LocalFrame, w: float, h: float, points: dict, takeof
             errs.append(error(("body", "uav", "start"), f"({takeoff.lat}, {takeoff.lon}) lies {outside_by(x, y, w, h)} "
                               f"of the search area, {d / 1000:.1f} km from it: a take-off must be at most "
                               f"{MAX_TAKEOFF_DISTANCE_M / 1000:g} km from the area", "too_far"))
+        elif d > 0 and algorithm in optimizers.ALGORITHMS:
+            refusal = optimizers.ALGORITHMS[algorithm].takeoff_refusal()
+            if refusal:
+                errs.append(error(("body", "uav", "start"), f"({takeoff.lat}, {takeoff.lon}) lies "
+                                  f"{outside_by(x, y, w, h)} of the search area: {refusal}", "outside_area"))
     return errs
 
 
@@ -559,7 +512,8 @@ def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpe
         else:
             w, h = area.width_m, area.height_m
             frame = LocalFrame.centred(area.center.lat, area.center.lon, w, h)
-        errs = _position_errors(frame, w, h, {("last_known",): req.last_known}, takeoff=req.uav.start)
+        errs = _position_errors(frame, w, h, {("last_known",): req.last_known}, takeoff=req.uav.start,
+                                algorithm=req.optimizer.algorithm)
         try:
             t_start, takeoff = resolve_last_seen(req.last_seen, req.takeoff)
         except RequestInvalid as exc:

@@ -15,7 +15,7 @@ mission speed without slowing, facing each leg's direction, so the flight time i
 length / speed). Then the compiled core's speed on a 10-leg, 100 s mission, and the yaw
 integration step's effect.
 
-Then the issue's wind flights (:data:`pde_search.flight.wind.SITL_WIND_FLIGHTS`, flown times only):
+Then the issue's wind flights (:data:`pde_search.flight.wind_flights.SITL_WIND_FLIGHTS`, flown times only):
 the model's time at each checked direction against the flown time (target: within 10 %).
 
 Usage: python bench/flight_model.py [--out bench/results/flight_model.md] [--logs DIR]
@@ -38,7 +38,7 @@ from pde_search.flight import arducopter
 from pde_search.flight.flightlog import load_log, log_names
 from pde_search.flight.trajectory import FlightPlan, core_inputs, predict
 from pde_search.flight.vehicle import ArduCopter
-from pde_search.flight.wind import EVERY_45, SITL_WIND_FLIGHTS, WindFlight, predicted_times
+from pde_search.flight.wind_flights import EVERY_45, SITL_WIND_FLIGHTS, WindFlight, predicted_times
 
 from machine import cpu_model  # noqa: E402  (bench/machine.py, beside this script)
 
@@ -199,7 +199,7 @@ WIND_TARGET_PCT = 10.0
 
 
 def wind_rows():
-    """Per wind flight (pde_search.flight.wind.SITL_WIND_FLIGHTS): the model's times at the directions
+    """Per wind flight (pde_search.flight.wind_flights.SITL_WIND_FLIGHTS): the model's times at the directions
     checked and at every 45 degrees (calm flights: one time)."""
     rows = []
     for f in SITL_WIND_FLIGHTS:

@@ -1,5 +1,5 @@
 """The calm-air flight model's output, fingerprinted: ``digests()`` predicts every flight log's
-mission, the wind flights' patterns (pde_search.flight.wind.SITL_WIND_FLIGHTS, calm) and a mission
+mission, the wind flights' patterns (pde_search.flight.wind_flights.SITL_WIND_FLIGHTS, calm) and a mission
 with holds and yaw commands, and hashes the durations, reached times and 2 Hz samples (x, y, psi,
 speed: float64 bytes). ``tests/data/calm_flight_snapshot.json`` holds the digests of the model
 before wind was added; ``python tests/calm_snapshot.py --write`` rewrites it (only when a change of
@@ -16,7 +16,7 @@ import numpy as np
 from pde_search.flight.flightlog import load_log, log_dir
 from pde_search.flight.trajectory import FlightPlan, Leg, YawCommand, predict
 from pde_search.flight.vehicle import ArduCopter
-from pde_search.flight.wind import SITL_WIND_FLIGHTS, flight_plan_of
+from pde_search.flight.wind_flights import SITL_WIND_FLIGHTS, flight_plan_of
 
 SNAPSHOT = Path(__file__).resolve().parent / "data" / "calm_flight_snapshot.json"
 

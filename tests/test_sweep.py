@@ -228,6 +228,7 @@ def test_the_comparison_catches_an_overlap_counted_once_in_the_sweep_itself():
         ws = new_workspace(len(looks), b.nx, b.ny, 1)
         qpow, om, state = ws[12], ws[13], ws[14]
         q = 1.0 - looks.p_d[0]
+        qpow[0], om[0] = 1.0, 0.0  # q^0 as the kernel's own table has it (np.empty leaves garbage there)
         qpow[1:] = q
         om[1:] = 1.0 - q
         state[:] = (q, len(qpow))

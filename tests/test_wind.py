@@ -16,17 +16,15 @@ from pde_search.flight import arducopter
 from pde_search.flight.trajectory import FlightPlan, Leg, predict
 from pde_search.flight.vehicle import PX4, ArduCopter, vehicle_from_spec, vehicle_to_spec
 from pde_search.flight.wind import (
-    SITL_WIND_FLIGHTS,
     check_wind,
     crab_deg,
-    flight_plan_of,
     ground_speed_limit_mps,
     headway_mps,
-    predicted_times,
     wind_report,
     wind_vector,
     with_wind,
 )
+from pde_search.flight.wind_flights import SITL_WIND_FLIGHTS, flight_plan_of, predicted_times
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import calm_snapshot  # noqa: E402  (tests/calm_snapshot.py)

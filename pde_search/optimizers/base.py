@@ -63,6 +63,14 @@ class OptimizeResult:
     flight: FlownPrediction | None = None
 
 
+def _subclasses(cls: type) -> list[type]:
+    """Every subclass of ``cls``, however deep."""
+    out = []
+    for sub in cls.__subclasses__():
+        out += [sub] + _subclasses(sub)
+    return out
+
+
 class Optimizer:
     """Base class. Subclasses set ``name`` and implement ``init_population`` and ``step``.
 
@@ -145,12 +153,16 @@ class Optimizer:
         and this optimiser does not fly a transit in (``takeoff_outside``)."""
         outside = problem.start_outside_m
         if outside > 0 and not cls.takeoff_outside:
-            from . import ALGORITHMS  # the registry (this module is imported by it)
+            raise InvalidParameter("start_xy", f"lies {outside:.0f} m outside the search area: {cls.takeoff_refusal()}")
 
-            ok = sorted(name for name, c in ALGORITHMS.items() if c.takeoff_outside)
-            raise InvalidParameter("start_xy", f"lies {outside:.0f} m outside the search area: {cls.name} plans "
-                                               f"steps that start inside it; a take-off outside the area is "
-                                               f"planned by {', '.join(ok)} (the first leg is the transit in)")
+    @classmethod
+    def takeoff_refusal(cls) -> str | None:
+        """Why this optimiser cannot plan from a take-off outside the area (None when it can)."""
+        if cls.takeoff_outside:
+            return None
+        ok = sorted({c.name for c in _subclasses(Optimizer) if c.takeoff_outside})  # the registry's, not imported
+        return (f"{cls.name} plans steps that start inside it; a take-off outside the area is planned by "
+                f"{', '.join(ok)} (the first leg is the transit in)")
 
     @classmethod
     def check_coarse(cls, problem: Problem, coarse_cell_m, fine_iterations=10) -> tuple[float | None, int]:

@@ -100,7 +100,8 @@ def metres_north_of_area(lat: float) -> float:
 def test_positions_outside_the_area_in_lat_lon_and_metres(client):
     e = only_error(post(client, mutated(("uav.start.lat", 21.0528321 + 0.0079), ("uav.start.lon", LKP["lon"]))))
     assert e["loc"] == ["body", "uav", "start"] and e["type"] == "outside_area"
-    m = re.fullmatch(r"\(21\.0607321, 105\.7764591\) lies (\d+) m north of the search area", e["msg"])
+    # the algorithm of the request (pde) plans inside the area; the message says which one flies a transit in
+    m = re.fullmatch(r"\(21\.0607321, 105\.7764591\) lies (\d+) m north of the search area: .*flyable_pde.*", e["msg"])
     assert m, e["msg"]
     assert int(m.group(1)) == pytest.approx(metres_north_of_area(21.0607321), abs=1)
     # both positions, both directions
@@ -108,7 +109,7 @@ def test_positions_outside_the_area_in_lat_lon_and_metres(client):
                              ("last_known.lon", 105.7769591)))
     assert r.status_code == 422
     msgs = {tuple(e["loc"]): e["msg"] for e in r.json()["detail"]}
-    assert re.fullmatch(r"\(21\.0518321, 105\.7754591\) lies \d+ m south and \d+ m west of the search area",
+    assert re.fullmatch(r"\(21\.0518321, 105\.7754591\) lies \d+ m south and \d+ m west of the search area: .*",
                         msgs[("body", "uav", "start")])
     assert re.fullmatch(r"\(21\.0528321, 105\.7769591\) lies 1\d m east of the search area",
                         msgs[("body", "last_known")])
