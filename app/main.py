@@ -54,6 +54,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """The API for ``settings``; raises :class:`~app.settings.ConfigurationError` for an unsafe configuration."""
     settings = settings or get_settings()
     settings.check_read_protection()
+    settings.check_dem()
     url = settings.database_url
     engine = make_engine(url, busy_timeout_s=settings.sqlite_busy_timeout_s, pool_size=settings.db_pool_size)
     path = sqlite_path(url)

@@ -7,12 +7,14 @@ same 422 entries, naming the request field (e.g. ``uav.start``, ``camera.tilt_de
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import secrets
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
-from typing import TYPE_CHECKING
+from functools import lru_cache
+from typing import TYPE_CHECKING, TypeVar
 
 from pde_search import jobs, optimizers
 from pde_search.errors import InvalidParameter
@@ -92,6 +94,8 @@ class JobSpec:
     fleet: dict | None = None
     #: the optimiser's keyword options beyond the budget (:func:`optimizer_options`), e.g. coarse_cell_m
     options: dict = field(default_factory=dict)
+    #: with a DEM (PDE_DEM_PATH, the CLI's --dem): the checked terrain (:func:`pde_search.terrain.check_clearance`)
+    terrain: dict | None = None
 
     @property
     def kind(self) -> str:
@@ -106,6 +110,8 @@ class JobSpec:
             ctx["fleet"] = self.fleet
         if self.options:
             ctx["optimizer_options"] = self.options
+        if self.terrain is not None:
+            ctx["terrain"] = self.terrain
         return ctx
 
 
@@ -223,6 +229,8 @@ class Budgets:
 
     compute_budget: float = math.inf
     iteration_budget: float = math.inf
+    #: a DEM to check the plan against (the CLI's --dem); empty: flat ground
+    dem_path: str = ""
 
 
 def check_budget(problem: Problem, population: int, iterations: int, settings: Settings | Budgets) -> None:
@@ -571,6 +579,52 @@ def build_preset(req: PresetPlanRequest, settings: Settings | Budgets) -> JobSpe
                    vehicle, options=options)
 
 
+@lru_cache(maxsize=4)
+def _open_dem(path: str):
+    from pde_search.terrain import Dem
+
+    return Dem(path, field="dem_path")
+
+
+_J = TypeVar("_J", bound=JobSpec)
+
+
+def with_terrain(job: _J, uav, settings: Settings | Budgets) -> _J:
+    """``job`` checked against the DEM of ``settings.dem_path`` (:func:`pde_search.terrain.check_clearance`),
+    before anything is queued: 422 naming ``uav.altitude_m`` (a preset's: ``scenario``) when the ground comes
+    closer than ``uav.min_clearance_m``, ``search_area`` when the DEM does not cover the area or has a nodata
+    hole in it. Without a DEM the job is unchanged (a request that did not give min_clearance_m is stored
+    without it). ``uav``: the request's UAV (None: a preset's, min_clearance_m the default)."""
+    path = getattr(settings, "dem_path", "") or ""
+    if not path:
+        if uav is not None and "min_clearance_m" not in uav.model_fields_set and isinstance(job.request.get("uav"),
+                                                                                              dict):
+            job.request["uav"].pop("min_clearance_m", None)
+        return job
+    from pde_search.terrain import DEFAULT_MIN_CLEARANCE_M, check_clearance
+
+    if job.fleet is not None:
+        raise RequestInvalid([error(("body", "fleet"), "a fleet is not checked against the server's DEM "
+                                    "(PDE_DEM_PATH) yet: plan each vehicle on its own", "terrain_unsupported")])
+    altitude_loc = ("body", "uav", "altitude_m") if uav is not None else ("body", "scenario")
+    area_loc = ("body", "search_area") if "search_area" in job.request else ("body", "scenario")
+    min_clearance = float(uav.min_clearance_m) if uav is not None else DEFAULT_MIN_CLEARANCE_M
+    p = job.problem
+    try:
+        terrain = check_clearance(_open_dem(path), job.frame, p.width_m, p.height_m, p.start_xy, p.altitude_m,
+                                  min_clearance)
+    except InvalidParameter as exc:
+        if exc.field == "altitude_m":
+            raise RequestInvalid([error(altitude_loc, exc.reason, "terrain_clearance", p.altitude_m)]) from None
+        if exc.field == "area":
+            raise RequestInvalid([error(area_loc, exc.reason, "terrain_coverage")]) from None
+        raise RequestInvalid([error(("body",), f"the server's DEM (PDE_DEM_PATH) cannot be read: {exc.reason}",
+                                    "terrain_unavailable")]) from None
+    if isinstance(job.request.get("uav"), dict):
+        job.request["uav"]["min_clearance_m"] = min_clearance
+    return dataclasses.replace(job, terrain=terrain)
+
+
 def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Settings | Budgets) -> JobSpec:
     job = build_preset(req, settings) if isinstance(req, PresetPlanRequest) else build_custom(req, settings)
     if getattr(req, "fleet", None) is not None:  # several vehicles (issue 12)
@@ -583,4 +637,4 @@ def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Settings | B
         job = with_fleet(job, req, settings)
     else:
         job.request.pop("fleet", None)  # a one-vehicle request is stored as before
-    return job
+    return with_terrain(job, getattr(req, "uav", None), settings)

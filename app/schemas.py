@@ -129,7 +129,13 @@ class Target(RequestModel):
 
 class UAV(RequestModel):
     start: LatLon = Field(description="take-off / start position; must lie inside the search area")
-    altitude_m: float = Field(6.5, ge=0.5, le=10_000, description="flight altitude above ground (m)")
+    altitude_m: float = Field(6.5, ge=0.5, le=10_000, description="flight altitude above the take-off point (m): "
+                              "the ground is flat at the take-off height, unless the server has a DEM "
+                              "(PDE_DEM_PATH), against which min_clearance_m is checked")
+    min_clearance_m: float = Field(20.0, ge=0, le=1000, description="with the server's DEM (PDE_DEM_PATH): the "
+                                   "least height above the ground kept everywhere under the search area (and 15 m "
+                                   "around it); a plan that cannot keep it is a 422 naming uav.altitude_m. Unused "
+                                   "without a DEM (docs/service.md, Terrain)")
     max_speed_mps: float = Field(5.0, gt=0, le=200, description="largest ground speed (m/s)")
     min_speed_mps: float = Field(0.0, ge=0, le=200, description="smallest ground speed (m/s)")
     max_turn_deg: float | None = Field(None, gt=0, le=180, description="largest heading change per look "

@@ -142,8 +142,12 @@ def build_sortie(search: dict, req: SortieRequest, *, number: int, fixed: Looks,
     except RequestInvalid as exc:
         raise _sortie_error(exc, req.takeoff, incident["last_seen"]) from None
     context = {"search_id": search["id"], "sortie": number, "earlier": earlier}
-    return SortieJobSpec(spec.name, spec.request, spec.problem, spec.frame, spec.algorithm, spec.population,
-                         spec.iterations, spec.seed, spec.vehicle, options=spec.options, fixed=fixed, search=context)
+    sortie = SortieJobSpec(spec.name, spec.request, spec.problem, spec.frame, spec.algorithm, spec.population,
+                           spec.iterations, spec.seed, spec.vehicle, options=spec.options, fixed=fixed, search=context)
+    try:
+        return planning.with_terrain(sortie, req.uav, settings)  # the server's DEM: the sortie's clearance
+    except RequestInvalid as exc:
+        raise _sortie_error(exc, req.takeoff, incident["last_seen"]) from None
 
 
 def _preset_with_uav(spec: JobSpec, req: SortieRequest, settings: Settings) -> JobSpec:

@@ -45,6 +45,7 @@ def serve(host: str | None = None, port: int | None = None, workers: int | None 
         return 2
     try:
         settings.check_read_protection()
+        settings.check_dem()
     except ConfigurationError as exc:
         print(f"pde-search serve: {exc}", file=sys.stderr)
         return 2

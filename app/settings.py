@@ -99,6 +99,13 @@ class Settings(BaseSettings):
                           "a plain background with a metre grid, so the page needs no network")
     tile_attribution: str = Field("", description="attribution shown with the tiles")
 
+    # --- terrain (issue 24)
+    dem_path: str = Field("", description="a DEM the plans are checked against: a GeoTIFF (elevations in metres, any "
+                          "CRS pyproj can transform WGS84 into) or a folder of SRTM .hgt tiles, read from local files "
+                          "(no network; files up to 512 MB). With it every plan keeps uav.min_clearance_m above the "
+                          "highest ground under its area (422 otherwise) and reports the clearance along its flown "
+                          "track; empty: flat ground at the take-off height (docs/service.md, Terrain)")
+
     # --- vehicles (MAVLink upload, issue 4)
     vehicles: str = Field("", description="vehicles the server may talk to: `name=connection;name2=connection2`")
 
@@ -137,6 +144,19 @@ class Settings(BaseSettings):
             raise ConfigurationError(
                 f"reads must be protected ({why}) but PDE_API_TOKEN is not set: set PDE_API_TOKEN to a secret, "
                 "or PDE_PROTECT_READS=off to let anyone who can reach the server read every plan")
+
+    def check_dem(self) -> None:
+        """Refuse a PDE_DEM_PATH that points at nothing readable (missing, not a raster, a CRS it cannot use,
+        too large): the server would otherwise refuse every plan."""
+        if not self.dem_path:
+            return
+        from pde_search.errors import InvalidParameter
+        from pde_search.terrain import Dem
+
+        try:
+            Dem(self.dem_path, field="PDE_DEM_PATH")
+        except InvalidParameter as exc:
+            raise ConfigurationError(f"PDE_DEM_PATH: {exc.reason}") from None
 
     def vehicle_map(self) -> dict[str, str]:
         """``PDE_VEHICLES`` parsed: ``{"solo": "udpout:192.168.1.10:14550", ...}``.

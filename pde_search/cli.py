@@ -176,6 +176,10 @@ def _apply_overrides(req: dict, args) -> dict:
                                               ("gust_mps", "gust")) if getattr(args, a, None) is not None}
     if wind:  # --wind-speed/--wind-from/--gust over the request's wind
         req["wind"] = {**(req.get("wind") or {}), **wind}
+    if getattr(args, "min_clearance", None) is not None:
+        if not isinstance(req.get("uav"), dict):
+            raise InvalidParameter("--min-clearance", "needs a request with a uav (a preset's is fixed: 20 m)")
+        req["uav"] = {**req["uav"], "min_clearance_m": args.min_clearance}
     return req
 
 
@@ -194,9 +198,10 @@ class RequestErrors(Exception):
         self.errors = errors
 
 
-def job_from_request(req) -> object:
+def job_from_request(req, dem: str | None = None) -> object:
     """The service's own validation of a ``POST /plans`` body -> app.planning.JobSpec (no compute budget:
-    that is the server's policy, PDE_COMPUTE_BUDGET). Raises :class:`RequestErrors` naming the fields."""
+    that is the server's policy, PDE_COMPUTE_BUDGET), checked against the DEM ``dem`` when given (as the
+    service against PDE_DEM_PATH). Raises :class:`RequestErrors` naming the fields."""
     from pydantic import TypeAdapter, ValidationError  # the service's schema, imported only when needed
 
     from app.planning import Budgets, build_job
@@ -209,7 +214,7 @@ def job_from_request(req) -> object:
         raise RequestErrors([(_field(strip_tag(("body",) + tuple(e["loc"]))), e["msg"]) for e in exc.errors()]) \
             from None
     try:
-        return build_job(body, Budgets())
+        return build_job(body, Budgets(dem_path=dem or ""))
     except RequestInvalid as exc:
         raise RequestErrors([(_field(e["loc"]), e["msg"]) for e in exc.errors]) from None
 
@@ -268,7 +273,11 @@ def _cmd_plan(args) -> int:
             req["last_seen"] = parse_last_seen(args.last_seen)
         if args.looks is not None:
             req["looks"] = args.looks
-    job = job_from_request(_apply_overrides(req, args))
+    if args.dem is not None:  # the DEM itself first: its errors name --dem
+        from .terrain import Dem
+
+        Dem(args.dem, field="--dem")
+    job = job_from_request(_apply_overrides(req, args), dem=args.dem)
     label = (f"plan {job.name!r}" if job.name else f"scenario {req['scenario']}" if "scenario" in req else "plan")
 
     from . import jobs
@@ -530,6 +539,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="compass direction the wind blows FROM (degrees in [0, 360), 90 = from the east)")
     p.add_argument("--gust", type=float, default=None,
                    help="gusts above --wind-speed (m/s): a margin in the headway check, not in the path")
+    p.add_argument("--dem", default=None, metavar="PATH",
+                   help="a DEM (GeoTIFF, or a folder of SRTM .hgt tiles; local files only): the plan is refused "
+                        "unless the altitude keeps --min-clearance above the highest ground under the area, and "
+                        "reports the clearance along its flown track (without: flat ground at take-off height)")
+    p.add_argument("--min-clearance", type=float, default=None, metavar="M",
+                   help="with --dem: uav.min_clearance_m, the least height above the ground (m, default 20)")
     p.add_argument("--threads", type=int, default=None, help="planner threads (default: all cores)")
     p.add_argument("--after", action="append", default=[], metavar="LOOKS.json",
                    help="a sortie of a search: the looks an earlier sortie flew (pde-search looks/flown --out), "

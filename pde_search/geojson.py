@@ -31,7 +31,9 @@ number every plan is judged by; = ``detection_probability_flown``),
 optimise it; null for flight plans), both cumulative curves, ``mission`` (duration, looks,
 legs, time budget), ``vehicle`` (autopilot and parameters of the prediction), ``belief``
 (the belief at mission start on a coarse grid, :func:`pde_search.model.regions.coarse_grid`),
-``frame``, ``problem``, the algorithm's run and ``format`` (2; format 1 plans had one
+``frame``, ``problem``, ``terrain`` (``{"model": "flat", ...}`` without a DEM; with one the DEM, the take-off
+ground elevation and the smallest clearance along the flown track: :mod:`pde_search.terrain`), the algorithm's
+run and ``format`` (2; format 1 plans had one
 waypoint per look and no flown prediction). A mixture target adds ``plan.scenarios`` (the table of
 :func:`scenario_rows`: per scenario its weight, speed, course, sigma, the sortie's probability of
 detection and the scenario's posterior weight) and its ``belief`` holds the mixture's ``mass`` grid
@@ -50,6 +52,7 @@ from .geo import compass_deg
 from .model.mixture import mixture_coarse_grid
 from .model.regions import coarse_grid, region_polygon
 from .planner import Plan
+from .terrain.clearance import FLAT
 
 FORMAT = 2
 FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "belief_region", "path", "waypoint",
@@ -100,8 +103,9 @@ def scenario_rows(plan: Plan) -> list[dict] | None:
     return rows
 
 
-def plan_geojson(plan: Plan) -> dict:
-    """The plan as a GeoJSON FeatureCollection dictionary (JSON-serialisable)."""
+def plan_geojson(plan: Plan, terrain: dict | None = None) -> dict:
+    """The plan as a GeoJSON FeatureCollection dictionary (JSON-serialisable). terrain: ``plan.terrain``
+    (:func:`pde_search.terrain.terrain_report`); None: flat ground (:data:`pde_search.terrain.FLAT`)."""
     problem, frame, res, flight = plan.problem, plan.frame, plan.result, plan.flight
     mixture = len(problem.scenarios) > 1
     shown = problem.scenario_problems()[0][1] if not mixture else problem  # one scenario: that target
@@ -229,6 +233,8 @@ def plan_geojson(plan: Plan) -> dict:
             "problem": problem.to_dict(),
             "belief": coarse_grid(shown) if not mixture else mixture_coarse_grid(problem),
             "generator": f"pde-search {__version__}",
+            # the ground the plan was checked against: flat at the take-off height, or a DEM with the clearance
+            "terrain": terrain if terrain is not None else dict(FLAT),
             **({"scenarios": rows} if rows is not None else {}),
         },
         "features": features,

@@ -169,6 +169,16 @@ def _make_plan(job: Job, ctx: Context, fixed=None):
                      **(job.spec.get("optimizer_options") or {}))
 
 
+def _terrain(job: Job, plan) -> dict | None:
+    """``plan.terrain`` when the job was checked against a DEM (``spec["terrain"]``): the clearance along the
+    predicted flown track (raises InvalidParameter naming altitude_m if it breaks min_clearance_m); else None."""
+    if not job.spec.get("terrain"):
+        return None
+    from .terrain import terrain_report
+
+    return terrain_report(plan, job.spec["terrain"])
+
+
 #: the single plan's kernels: both flight models, the flyable route decoder, the default and the paper's planners
 _PLAN_TASKS = ("ardupilot", "px4", "routes", "flyable", "mixture", "paper")
 
@@ -178,7 +188,8 @@ def plan_job(job: Job, ctx: Context) -> dict:
     """One vehicle, one sortie: ``make_plan`` (the optimiser, then the flight model's prediction)."""
     from .geojson import plan_geojson
 
-    return plan_geojson(_make_plan(job, ctx))
+    plan = _make_plan(job, ctx)
+    return plan_geojson(plan, _terrain(job, plan))
 
 
 def _sortie_summary(doc: dict) -> dict:
@@ -208,7 +219,7 @@ def sortie_job(job: Job, ctx: Context) -> dict:
 
     search = job.spec["search"]
     plan = _make_plan(job, ctx, fixed=Looks.from_dict(job.spec["fixed"]))
-    doc = plan_geojson(plan)
+    doc = plan_geojson(plan, _terrain(job, plan))
     add_search(doc, plan, sortie=search["sortie"], earlier=search["earlier"])
     return doc
 
