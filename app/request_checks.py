@@ -25,6 +25,8 @@ class Budgets:
 
     compute_budget: float = math.inf
     iteration_budget: float = math.inf
+    #: a DEM to check the plan against (the CLI's --dem); empty: flat ground
+    dem_path: str = ""
 
 
 def check_budget(problem: Problem, population: int, iterations: int, settings: Settings | Budgets) -> None:

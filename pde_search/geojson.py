@@ -35,7 +35,9 @@ legs, time budget; the whole sortie: climb, transit in, search, return, descent 
 the endurance and what is left of it, :func:`mission_report`), ``vehicle`` (autopilot and
 parameters of the prediction), ``belief``
 (the belief at mission start on a coarse grid, :func:`pde_search.model.regions.coarse_grid`),
-``frame``, ``problem``, the algorithm's run and ``format`` (2; format 1 plans had one
+``frame``, ``problem``, ``terrain`` (``{"model": "flat", ...}`` without a DEM; with one the DEM, the take-off
+ground elevation and the smallest clearance along the flown track: :mod:`pde_search.terrain`), the algorithm's
+run and ``format`` (2; format 1 plans had one
 waypoint per look and no flown prediction). A mixture target adds ``plan.scenarios`` (the table of
 :func:`scenario_rows`: per scenario its weight, speed, course, sigma, the sortie's probability of
 detection and the scenario's posterior weight) and its ``belief`` holds the mixture's ``mass`` grid
@@ -54,6 +56,7 @@ from .geo import compass_deg
 from .model.mixture import mixture_coarse_grid
 from .model.regions import coarse_grid, region_polygon
 from .planner import Plan
+from .terrain.clearance import FLAT
 
 FORMAT = 2
 FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "belief_region", "path", "waypoint",
@@ -160,9 +163,10 @@ def mission_report(plan: Plan, battery: dict | None = None) -> dict:
     return report
 
 
-def plan_geojson(plan: Plan, *, battery: dict | None = None) -> dict:
+def plan_geojson(plan: Plan, *, battery: dict | None = None, terrain: dict | None = None) -> dict:
     """The plan as a GeoJSON FeatureCollection dictionary (JSON-serialisable); battery: the battery it was
-    planned for ({"endurance_s", "reserve_s"}, :func:`mission_report`), or None."""
+    planned for ({"endurance_s", "reserve_s"}, :func:`mission_report`), or None; terrain: ``plan.terrain``
+    (:func:`pde_search.terrain.terrain_report`), None: flat ground (:data:`pde_search.terrain.FLAT`)."""
     problem, frame, res, flight = plan.problem, plan.frame, plan.result, plan.flight
     mixture = len(problem.scenarios) > 1
     shown = problem.scenario_problems()[0][1] if not mixture else problem  # one scenario: that target
@@ -283,6 +287,8 @@ def plan_geojson(plan: Plan, *, battery: dict | None = None) -> dict:
             "problem": problem.to_dict(),
             "belief": coarse_grid(shown) if not mixture else mixture_coarse_grid(problem),
             "generator": f"pde-search {__version__}",
+            # the ground the plan was checked against: flat at the take-off height, or a DEM with the clearance
+            "terrain": terrain if terrain is not None else dict(FLAT),
             **({"scenarios": rows} if rows is not None else {}),
         },
         "features": features,
