@@ -1,7 +1,7 @@
 """One error format for every client error, a 413 for large bodies, and no tracebacks out.
 
 Every 422 has FastAPI's own shape, ``{"detail": [{"loc": [...], "msg": ..., "type": ...}]}``,
-whether pydantic, the request checks in :mod:`app.planning` or the planner core
+whether pydantic, the request checks in :mod:`pde_search.requests.planning` or the planner core
 (:class:`pde_search.model.camera.InvalidParameter`) found the problem.
 """
 from __future__ import annotations
@@ -18,11 +18,12 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import SQLAlchemyError
 
+from pde_search.requests.request_errors import REQUEST_TAGS, RequestInvalid, error, strip_tag  # noqa: F401 (re-exported)
+
 from . import dbfaults
 from .bodycheck import replaying
 from .db import DatabaseBusy
 from .dbguard import DatabaseFault
-from .request_errors import REQUEST_TAGS, RequestInvalid, error, strip_tag  # noqa: F401 (re-exported)
 
 log = logging.getLogger(__name__)
 

@@ -3,14 +3,14 @@
 A log parser is pure Python (pymavlink, pyulog, gpxpy): a hostile file can keep it busy for
 seconds to minutes (gpxpy's namespace regex is quadratic in runs of ``xmlns`` without ``=``),
 and in a thread of the API it holds the GIL, so every other request, ``/healthz`` included,
-waits as long. Here each upload is parsed by :func:`app.search_planning.flown_from_log` in a
+waits as long. Here each upload is parsed by :func:`pde_search.requests.search_planning.flown_from_log` in a
 process forked from a *forkserver* that has the log readers imported already (a fork costs
 milliseconds, not the ~1 s of a fresh interpreter), at most ``PDE_LOG_PARSE_WORKERS`` at a time
 (the others wait for a slot, without a thread), and killed after ``PDE_LOG_PARSE_TIMEOUT_S``:
 the upload is then a 422 naming ``log`` and nothing is stored.
 
-The child returns a :class:`~app.search_planning.Flown` or the 422 entries of
-:class:`~app.request_errors.RequestInvalid`; anything else it raises is reported as the file's
+The child returns a :class:`~pde_search.requests.search_planning.Flown` or the 422 entries of
+:class:`~pde_search.requests.request_errors.RequestInvalid`; anything else it raises is reported as the file's
 fault too (the parsers' own failures on damaged input are, see :func:`pde_search.flight.logs.read_log`).
 """
 from __future__ import annotations
@@ -22,10 +22,10 @@ from typing import Any
 
 from starlette.concurrency import run_in_threadpool
 
-from .request_errors import RequestInvalid, error
+from pde_search.requests.request_errors import RequestInvalid, error
 
 #: modules the forkserver imports once, so that each parsing child starts with them loaded
-PRELOAD = ["app.search_planning", "pde_search.flight.logs"]
+PRELOAD = ["pde_search.requests.search_planning", "pde_search.flight.logs"]
 
 _context = None
 _slots: dict[int, asyncio.Semaphore] = {}
@@ -44,8 +44,7 @@ def _child(conn, data: bytes, filename: str | None, problem: dict, frame: dict, 
     """In the child: parse, send back ("ok", Flown) or ("invalid", errors)."""
     from pde_search.geo import LocalFrame
     from pde_search.model.problem import Problem
-
-    from .search_planning import flown_from_log
+    from pde_search.requests.search_planning import flown_from_log
 
     try:
         flown = flown_from_log(data, filename, Problem.from_dict(problem), LocalFrame.from_dict(frame), last_seen_utc)
@@ -86,7 +85,7 @@ def _run(data: bytes, filename: str | None, problem: dict, frame: dict, last_see
 
 async def parse_log(data: bytes, filename: str | None, *, problem: dict, frame: dict, last_seen_utc: float,
                     timeout_s: float, workers: int):
-    """The :class:`~app.search_planning.Flown` of a flight log, parsed in a child process (module doc).
+    """The :class:`~pde_search.requests.search_planning.Flown` of a flight log, parsed in a child process (module doc).
 
     Raises :class:`RequestInvalid` (422 naming ``log``) for a file the readers refuse, one whose parsing
     takes longer than ``timeout_s``, or one that makes the parser die."""

@@ -13,10 +13,10 @@ from sqlalchemy.orm import Session
 
 from pde_search.flight.logs.clock import iso_utc
 from pde_search.model.looks import Looks
+from pde_search.requests.search_planning import Flown, SearchSpec, SortieJobSpec
 
 from . import store
 from .models import CANCELLED, FAILED, PlanRow, utcnow
-from .search_planning import Flown, SearchSpec, SortieJobSpec
 from .search_tables import FlownRow, SearchRow, SortieRow
 
 _ID = re.compile(r"[0-9a-f]{32}")

@@ -8,6 +8,8 @@ from datetime import timedelta
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
+from pde_search.requests.planning import JobSpec
+
 from .models import (
     CANCELLED,
     FAILED,
@@ -22,7 +24,6 @@ from .models import (
     WorkerRow,
     utcnow,
 )
-from .planning import JobSpec
 
 plans = PlanRow.__table__
 

@@ -1,6 +1,6 @@
 """Issue 21: sorties that take off outside the search area and fly a 10-minute battery.
 
-Requests as a team sends them (the service's own checks, app.planning.build_job): a 1 km x 1 km
+Requests as a team sends them (the service's own checks, pde_search.requests.planning.build_job): a 1 km x 1 km
 area, the person last seen at its centre (sigma 200 m, drifting 0.5 m/s north-east), a UAV at 30 m
 and 8 m/s, ``uav.endurance_s`` 600 (reserve 20 %), take-off 0, 20, 200 and 800 m south of the
 area's southern edge. For each: the derived looks, J in flight, the predicted sortie (climb,
@@ -31,8 +31,6 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from app.planning import Budgets, build_job
-from app.schemas import CustomPlanRequest
 from pde_search.flight.flown import predict_flight
 from pde_search.flight.sortie import sortie_times
 from pde_search.flight.trajectory import FlightPlan, Leg
@@ -41,6 +39,8 @@ from pde_search.geojson import plan_geojson
 from pde_search.model.mixture import make_evaluator
 from pde_search.optimizers.legs import vehicle_max_speed
 from pde_search.planner import make_plan
+from pde_search.requests.planning import Budgets, build_job
+from pde_search.requests.schemas import CustomPlanRequest
 
 from machine import cpu_model  # bench/machine.py, beside this script
 

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from .errors import InvalidParameter
+from .requests.validate import RequestErrors, job_from_request
 
 #: the optimisers' names, as registered in ``pde_search.optimizers.ALGORITHMS``; listed here so that
 #: ``--help`` and ``scenarios`` start without importing numba (tests/test_cli.py checks they agree)
@@ -190,42 +191,6 @@ def _apply_overrides(req: dict, args) -> dict:
             raise InvalidParameter("--min-clearance", "needs a request with a uav (a preset's is fixed: 20 m)")
         req["uav"] = {**req["uav"], "min_clearance_m": args.min_clearance}
     return req
-
-
-def _field(loc) -> str:
-    loc = [str(p) for p in loc]
-    if loc and loc[0] == "body":
-        loc = loc[1:]
-    return ".".join(loc) or "request"
-
-
-class RequestErrors(Exception):
-    """The request's errors, one (field, message) pair each, as the API's 422 names them."""
-
-    def __init__(self, errors: list[tuple[str, str]]):
-        super().__init__("; ".join(f"{f}: {m}" for f, m in errors))
-        self.errors = errors
-
-
-def job_from_request(req, dem: str | None = None) -> object:
-    """The service's own validation of a ``POST /plans`` body -> app.planning.JobSpec (no compute budget:
-    that is the server's policy, PDE_COMPUTE_BUDGET), checked against the DEM ``dem`` when given (as the
-    service against PDE_DEM_PATH). Raises :class:`RequestErrors` naming the fields."""
-    from pydantic import TypeAdapter, ValidationError  # the service's schema, imported only when needed
-
-    from app.planning import Budgets, build_job
-    from app.request_errors import RequestInvalid, strip_tag
-    from app.schemas import PlanRequest
-
-    try:
-        body = TypeAdapter(PlanRequest).validate_python(req)
-    except ValidationError as exc:
-        raise RequestErrors([(_field(strip_tag(("body",) + tuple(e["loc"]))), e["msg"]) for e in exc.errors()]) \
-            from None
-    try:
-        return build_job(body, Budgets(dem_path=dem or ""))
-    except RequestInvalid as exc:
-        raise RequestErrors([(_field(e["loc"]), e["msg"]) for e in exc.errors]) from None
 
 
 def _plan_until_done_or_interrupted(args, plan):

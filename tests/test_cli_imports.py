@@ -1,4 +1,5 @@
-"""What ``pde-search plan --request`` imports: the request layer, not the web service (issue 19, item 2)."""
+"""What ``pde-search plan --request`` imports: the request layer (pde_search.requests), not the web service
+(issue 19, item 2)."""
 import json
 import subprocess
 import sys
@@ -35,5 +36,6 @@ def test_plan_request_imports_no_web_stack(kind, tmp_path: Path):
     loaded = {m.split(".")[0] for m in json.loads(modules)}
     assert rc == "0", r.stderr
     assert sorted(loaded & set(WEB_STACK)) == []
+    assert "app" not in loaded  # the request layer is the core's (pde_search.requests), not the service's
     assert "pydantic" in loaded  # the request was validated by the schema (not skipped)
     assert json.loads(out.read_text())["plan"]["evaluations"] >= 4

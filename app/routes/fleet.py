@@ -26,11 +26,11 @@ from pydantic import Field
 
 from pde_search.fleet.geojson import is_fleet, vehicle_document
 from pde_search.flight.mission import FENCE_MARGIN_M
+from pde_search.requests.schemas import RequestModel
 
 from ..db import Database
 from ..deps import get_database, get_finished_plan_geojson, require_read_token, require_token
 from ..errors import RequestInvalid, error
-from ..schemas import RequestModel
 from ..settings import Settings, get_settings
 from . import mission
 from .mission import MAX_UPLOAD_TIMEOUT_S, Autopilot

@@ -37,12 +37,12 @@ from pde_search.flight.export import EXTENSIONS, render
 from pde_search.flight.mavlink_upload import MissionRejected, VehicleNotResponding, upload_mission
 from pde_search.flight.mission import FENCE_MARGIN_M, build_fence, build_mission, mission_spec
 from pde_search.flight.wpml import DEFAULT_DRONE, DRONES
+from pde_search.requests.schemas import RequestModel
 
 from .. import store
 from ..db import Database
 from ..deps import get_database, get_finished_plan_geojson, require_read_token, require_token
 from ..errors import RequestInvalid, error
-from ..schemas import RequestModel
 from ..settings import Settings, get_settings
 
 router = APIRouter(tags=["mission"])
@@ -177,7 +177,7 @@ def caltopo_request(body: dict = _CALTOPO_BODY,
                                                     "launch marker, else the last known position)"),
                     start_lon: float | None = Query(None, ge=-180, le=180)):
     from pde_search.caltopo import plan_request
-    from pde_search.cli import RequestErrors, job_from_request
+    from pde_search.requests.validate import RequestErrors, job_from_request
 
     if (start_lat is None) != (start_lon is None):
         raise RequestInvalid([error(("query", "start_lon" if start_lon is None else "start_lat"),

@@ -6,11 +6,13 @@ from typing import Literal
 from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
-from .. import planning, store
+from pde_search.requests import planning
+from pde_search.requests.schemas import MAX_OFFSET, PlanCreated, PlanList, PlanRequest, PlanView
+
+from .. import store
 from ..db import Database
 from ..deps import get_database, get_finished_plan_geojson_text, plan_not_found, require_read_token, require_token
 from ..models import FINISHED
-from ..schemas import MAX_OFFSET, PlanCreated, PlanList, PlanRequest, PlanView
 from ..settings import Settings, get_settings
 
 router = APIRouter(tags=["plans"])

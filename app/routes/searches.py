@@ -15,12 +15,8 @@ from starlette.concurrency import run_in_threadpool
 
 from pde_search.model.looks import Looks
 from pde_search.model.problem import Problem
-
-from .. import log_ingest, search_planning, search_store
-from ..db import Database
-from ..deps import get_database, require_read_token, require_token
-from ..errors import RequestInvalid, error
-from ..search_schemas import (
+from pde_search.requests import search_planning
+from pde_search.requests.search_schemas import (
     FlownAsPlanned,
     LogIngested,
     SearchCreated,
@@ -29,6 +25,11 @@ from ..search_schemas import (
     SortieRequest,
     SortieView,
 )
+
+from .. import log_ingest, search_store
+from ..db import Database
+from ..deps import get_database, require_read_token, require_token
+from ..errors import RequestInvalid, error
 from ..settings import Settings, get_settings
 
 router = APIRouter(tags=["searches"])

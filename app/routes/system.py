@@ -6,9 +6,9 @@ from fastapi.responses import JSONResponse
 
 from pde_search import optimizers
 from pde_search.presets import PRESETS
+from pde_search.requests.schemas import Health
 
 from ..deps import token_ok
-from ..schemas import Health
 
 router = APIRouter(tags=["system"])
 

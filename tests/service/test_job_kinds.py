@@ -8,12 +8,13 @@ import json
 import pytest
 import sqlalchemy as sa
 
-from app import planning, queue, store
+from app import queue, store
 from app.db import _alembic_config, make_engine, make_sessionmaker, migrate, sqlite_path
 from app.models import PlanRow
-from app.schemas import OptimizerSpec, PresetPlanRequest
 from app.settings import Settings
 from pde_search import jobs
+from pde_search.requests import planning
+from pde_search.requests.schemas import OptimizerSpec, PresetPlanRequest
 
 from .conftest import TestClient, create_app, settings_for
 from .test_fleet_api import fleet_request

@@ -9,10 +9,10 @@ import json
 import numpy as np
 import pytest
 
-from app.planning import Budgets, build_job
-from app.schemas import CustomPlanRequest, ResultSummary
 from pde_search.geojson import plan_geojson, plan_summary
 from pde_search.planner import make_plan
+from pde_search.requests.planning import Budgets, build_job
+from pde_search.requests.schemas import CustomPlanRequest, ResultSummary
 
 from .test_validation import LKP, valid_request
 from .test_workers import wait_status, wait_workers

@@ -9,11 +9,12 @@ from pathlib import Path
 import pytest
 from sqlalchemy import func, select
 
-from app import planning, queue, store
+from app import queue, store
 from app.db import make_engine, make_sessionmaker, migrate
 from app.models import AttemptRow, PlanRow
-from app.schemas import OptimizerSpec, PresetPlanRequest
 from app.settings import Settings
+from pde_search.requests import planning
+from pde_search.requests.schemas import OptimizerSpec, PresetPlanRequest
 
 from .conftest import clean_env
 

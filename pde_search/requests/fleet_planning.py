@@ -1,7 +1,7 @@
 """From a request's optional ``fleet`` member to the core's FleetSpec (issue 12).
 
-The request's own checks (app.planning) have built the search problem and frame; this
-module validates ``fleet`` against :class:`app.fleet_schemas.FleetRequest`, places every
+The request's own checks (pde_search.requests.planning) have built the search problem and frame; this
+module validates ``fleet`` against :class:`pde_search.requests.fleet_schemas.FleetRequest`, places every
 vehicle's start in the local frame, builds its camera and autopilot, and runs every check
 the fleet planner makes before planning (:func:`pde_search.fleet.check_fleet`: altitude bands,
 climbs that conflict whatever the plan), so that an infeasible fleet is a 422 naming the
@@ -42,7 +42,7 @@ def fleet_location(field: str) -> tuple:
 
 
 def with_fleet(job, req, settings):
-    """``job`` (app.planning.JobSpec) with its fleet, checked; raises RequestInvalid (422)."""
+    """``job`` (pde_search.requests.planning.JobSpec) with its fleet, checked; raises RequestInvalid (422)."""
     try:
         fr = FleetRequest.model_validate(req.fleet, strict=True)
     except ValidationError as exc:

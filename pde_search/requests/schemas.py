@@ -16,7 +16,10 @@ from pydantic_core import PydanticCustomError
 from pde_search.model.problem import MAX_LOOKS, MAX_SCENARIOS
 from pde_search.presets import PRESETS
 
-from .tags import CUSTOM_TAG, PRESET_TAG  # the two request shapes' tags (app.request_errors strips them)
+from .tags import (  # the two request shapes' tags (pde_search.requests.request_errors strips them)
+    CUSTOM_TAG,
+    PRESET_TAG,
+)
 
 MAX_SIDE_M = 100_000.0
 MAX_POPULATION = 10_000
@@ -213,7 +216,7 @@ FLEET_DOC = ("several vehicles in one search (docs/fleet.md): {\"vehicles\": [{\
              "\"altitude_m\", \"max_speed_mps\", \"camera\", \"vehicle\", \"takeoff_delay_s\", \"name\"}, ...], "
              "\"deconfliction\": {\"mode\": \"separation\"|\"altitude\", \"min_separation_m\", "
              "\"vertical_separation_m\", \"stagger_s\", \"sample_s\"}, \"rounds\"}; checked as "
-             "app.fleet_schemas.FleetRequest")
+             "pde_search.requests.fleet_schemas.FleetRequest")
 LAST_SEEN_DOC = ("when the person was last seen: seconds before take-off (a number >= 0), or an ISO 8601 time "
                  "with a zone (e.g. 2026-12-14T09:20:00+07:00); default: at take-off. The belief at mission start "
                  "is the last known position's, moved by the target's drift for that long")

@@ -1,6 +1,6 @@
 """From a validated request to the planner core's ``Problem`` and ``LocalFrame``.
 
-pydantic (app.schemas) has already checked types and ranges; this module does the
+pydantic (pde_search.requests.schemas) has already checked types and ranges; this module does the
 checks that need more than one field (search area shape, positions inside the area,
 algorithm name, compute budget) and turns the core's ``InvalidParameter`` into the
 same 422 entries, naming the request field (e.g. ``uav.start``, ``camera.tilt_deg``).
@@ -13,7 +13,7 @@ import secrets
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from functools import lru_cache
-from typing import TYPE_CHECKING, TypeVar
+from typing import TypeVar
 
 from pde_search import jobs, optimizers
 from pde_search.errors import InvalidParameter
@@ -43,12 +43,9 @@ from pde_search.model.problem import (
 )
 from pde_search.presets import get_preset
 
-from .request_checks import Budgets, check_budget, check_sensor
+from .request_checks import Limits, check_budget, check_sensor
 from .request_errors import RequestInvalid, error
 from .schemas import CustomPlanRequest, PresetPlanRequest, Target
-
-if TYPE_CHECKING:  # the service's settings; the CLI passes Budgets (pydantic-settings not imported)
-    from .settings import Settings
 
 #: core field -> request path (custom requests)
 CUSTOM_FIELDS = {
@@ -97,7 +94,7 @@ class JobSpec:
     iterations: int
     seed: int
     vehicle: Vehicle = field(default_factory=ArduCopter)
-    #: several vehicles (app.fleet_planning): {"spec": pde_search.fleet.spec_to_dict(...), "rounds": n}
+    #: several vehicles (pde_search.requests.fleet_planning): {"spec": pde_search.fleet.spec_to_dict(...), "rounds": n}
     fleet: dict | None = None
     #: the optimiser's keyword options beyond the budget (:func:`optimizer_options`), e.g. coarse_cell_m
     options: dict = field(default_factory=dict)
@@ -501,7 +498,7 @@ def refuse_mixture(problem: Problem, what: str) -> None:
                                     "vehicle's plan, POST /plans)", "mixture_unsupported")])
 
 
-def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpec:
+def build_custom(req: CustomPlanRequest, settings: Limits) -> JobSpec:
     errs = _area_errors(req.search_area)
     try:
         check_algorithm(req.optimizer.algorithm)
@@ -577,7 +574,7 @@ def build_custom(req: CustomPlanRequest, settings: Settings | Budgets) -> JobSpe
                    options=options, battery=planned_for)
 
 
-def build_preset(req: PresetPlanRequest, settings: Settings | Budgets) -> JobSpec:
+def build_preset(req: PresetPlanRequest, settings: Limits) -> JobSpec:
     check_algorithm(req.optimizer.algorithm)
     try:
         preset = get_preset(req.scenario)
@@ -615,7 +612,7 @@ def _open_dem(path: str):
 _J = TypeVar("_J", bound=JobSpec)
 
 
-def with_terrain(job: _J, uav, settings: Settings | Budgets) -> _J:
+def with_terrain(job: _J, uav, settings: Limits) -> _J:
     """``job`` checked against the DEM of ``settings.dem_path`` (:func:`pde_search.terrain.check_clearance`),
     before anything is queued: 422 naming ``uav.altitude_m`` (a preset's: ``scenario``) when the ground comes
     closer than ``uav.min_clearance_m``, ``search_area`` when the DEM does not cover the area or has a nodata
@@ -651,7 +648,7 @@ def with_terrain(job: _J, uav, settings: Settings | Budgets) -> _J:
     return dataclasses.replace(job, terrain=terrain)
 
 
-def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Settings | Budgets) -> JobSpec:
+def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Limits) -> JobSpec:
     job = build_preset(req, settings) if isinstance(req, PresetPlanRequest) else build_custom(req, settings)
     if getattr(req, "fleet", None) is not None:  # several vehicles (issue 12)
         from .fleet_planning import with_fleet

@@ -1,6 +1,6 @@
 """Request schema of a fleet (issue 12): the optional ``fleet`` member of POST /plans.
 
-Strict like every request model (app.schemas): JSON types only, unknown fields rejected.
+Strict like every request model (pde_search.requests.schemas): JSON types only, unknown fields rejected.
 Each vehicle gives its own take-off point and, optionally, altitude, top speed, camera,
 autopilot with parameters and take-off delay; what it leaves out is the request's
 (``uav.*``, ``camera``, ``vehicle``; a preset's own values for a scenario request).

@@ -1,6 +1,6 @@
 """The 422 entries of a request that parsed but cannot be planned, without the web stack.
 
-:class:`RequestInvalid` and :func:`error` are what :mod:`app.planning` raises; the CLI
+:class:`RequestInvalid` and :func:`error` are what :mod:`pde_search.requests.planning` raises; the CLI
 (``pde-search plan --request``) uses them too, so this module imports nothing of the web
 stack: no FastAPI, no SQLAlchemy (~0.5 s of start-up a plan on the command line
 does not need). :mod:`app.errors` turns them into responses.

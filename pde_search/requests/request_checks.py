@@ -1,21 +1,32 @@
 """The service's limits on a request's work and sensor, shared by one plan's builder
-(:mod:`app.planning`) and the fleet's (:mod:`app.fleet_planning`), which import it and not each
-other: a request that would run for hours, or whose camera could never see the target, is a 422
-before it is queued.
+(:mod:`pde_search.requests.planning`) and the fleet's (:mod:`pde_search.requests.fleet_planning`),
+which import it and not each other: a request that would run for hours, or whose camera could
+never see the target, is a 422 before it is queued.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from pde_search.model.fitness import runs_per_look
 from pde_search.model.problem import Problem
 
 from .request_errors import RequestInvalid, error
 
-if TYPE_CHECKING:  # the service's settings; the CLI passes Budgets (pydantic-settings not imported)
-    from .settings import Settings
+
+class Limits(Protocol):
+    """What the builders read of their settings: the service's :class:`app.settings.Settings`
+    (PDE_COMPUTE_BUDGET, PDE_ITERATION_BUDGET, PDE_DEM_PATH) or the CLI's :class:`Budgets`."""
+
+    @property
+    def compute_budget(self) -> float: ...
+
+    @property
+    def iteration_budget(self) -> float: ...
+
+    @property
+    def dem_path(self) -> str: ...
 
 
 @dataclass(frozen=True)
@@ -29,7 +40,7 @@ class Budgets:
     dem_path: str = ""
 
 
-def check_budget(problem: Problem, population: int, iterations: int, settings: Settings | Budgets) -> None:
+def check_budget(problem: Problem, population: int, iterations: int, settings: Limits) -> None:
     """Refuse work that would run for hours: looks x population x (iterations+1) x runs per look.
 
     The evaluator's work is proportional to runs (a look's covered cells on one grid row), about

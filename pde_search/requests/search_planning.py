@@ -1,6 +1,6 @@
 """From /searches requests to the core: the incident, the next sortie's job, what a sortie flew.
 
-- An incident is checked by building the plan request it is part of (:mod:`app.planning`):
+- An incident is checked by building the plan request it is part of (:mod:`pde_search.requests.planning`):
   the same checks and messages as POST /plans, naming the same fields.
 - Sortie n is a plan request of the incident's fields and the sortie's (UAV, vehicle, looks,
   take-off time, optimiser), planned with the flown looks of sorties 1..n-1 as its fixed
@@ -30,10 +30,10 @@ from pde_search.sortie_geojson import predicted_looks, predicted_track
 
 from . import planning
 from .planning import JobSpec
+from .request_checks import Limits
 from .request_errors import RequestInvalid, error
 from .schemas import CustomPlanRequest, PresetPlanRequest
 from .search_schemas import CustomSearchRequest, PresetSearchRequest, SortieRequest
-from .settings import Settings
 
 #: vertices kept of a flown track (for display: the looks carry the full detail)
 MAX_TRACK_VERTICES = 2000
@@ -85,7 +85,7 @@ def _utc(value: str, field_: str) -> float:
     return t
 
 
-def build_search(req: CustomSearchRequest | PresetSearchRequest, settings: Settings) -> SearchSpec:
+def build_search(req: CustomSearchRequest | PresetSearchRequest, settings: Limits) -> SearchSpec:
     """Check the incident (422 naming the field) and build its problem and frame."""
     last_seen = _utc(req.last_seen, "last_seen")
     body = req.model_dump(mode="json")
@@ -120,7 +120,7 @@ def _sortie_error(exc: RequestInvalid, takeoff: str, last_seen: str) -> RequestI
 
 
 def build_sortie(search: dict, req: SortieRequest, *, number: int, fixed: Looks, earlier: list[dict],
-                 settings: Settings) -> SortieJobSpec:
+                 settings: Limits) -> SortieJobSpec:
     """The job of sortie ``number`` of ``search`` (its stored request, ``kind`` and ``id``)."""
     incident = search["request"]
     body = {"name": req.name, "last_seen": incident["last_seen"], "takeoff": req.takeoff,
@@ -152,7 +152,7 @@ def build_sortie(search: dict, req: SortieRequest, *, number: int, fixed: Looks,
         raise _sortie_error(exc, req.takeoff, incident["last_seen"]) from None
 
 
-def _preset_with_uav(spec: JobSpec, req: SortieRequest, settings: Settings) -> JobSpec:
+def _preset_with_uav(spec: JobSpec, req: SortieRequest, settings: Limits) -> JobSpec:
     """A preset sortie flown from another start, altitude, speed or camera interval."""
     problem, frame = spec.problem, spec.frame
     changes: dict = {}

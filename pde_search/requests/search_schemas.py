@@ -1,5 +1,5 @@
 """Request and response schemas of /searches (pydantic), built from the plan request's parts
-(:mod:`app.schemas`): the same fields, limits and messages."""
+(:mod:`pde_search.requests.schemas`): the same fields, limits and messages."""
 from __future__ import annotations
 
 from datetime import datetime
