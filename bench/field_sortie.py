@@ -39,7 +39,8 @@ from pde_search.geojson import plan_geojson
 from pde_search.model.mixture import make_evaluator
 from pde_search.optimizers.legs import vehicle_max_speed
 from pde_search.planner import make_plan
-from pde_search.requests.planning import Budgets, build_job
+from pde_search.requests.planning import build_job
+from pde_search.requests.request_checks import Budgets
 from pde_search.requests.schemas import CustomPlanRequest
 
 from machine import cpu_model  # bench/machine.py, beside this script
