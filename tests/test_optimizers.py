@@ -259,3 +259,20 @@ def test_plans_through_make_plan_and_the_cli(name, tmp_path, capsys):
     assert doc["plan"]["detection_probability_ideal"] == pytest.approx(plan.result.fitness, abs=1e-12)
     assert doc["plan"]["detection_probability"] == pytest.approx(plan.detection_probability, abs=1e-12)
     assert len(doc["plan"]["convergence"]) == (1 if name in PATTERNS else 3)
+
+
+def test_a_take_off_outside_the_area_is_refused_naming_the_registered_transit_algorithms():
+    """The refusal names the registry's algorithms that fly a transit in, not the fleet planner's own
+    subclass (imported here first, as in a service that planned a fleet)."""
+    import pde_search.fleet  # noqa: F401  (defines a FlyablePDE subclass outside the registry)
+    from pde_search.optimizers import ALGORITHMS
+
+    transit = sorted(n for n, c in ALGORITHMS.items() if c.takeoff_outside)
+    assert transit == ["flyable_pde"]
+    for name, cls in ALGORITHMS.items():
+        refusal = cls.takeoff_refusal()
+        if cls.takeoff_outside:
+            assert refusal is None
+        else:
+            assert refusal == (f"{name} plans steps that start inside it; a take-off outside the area is planned "
+                               "by flyable_pde (the first leg is the transit in)")

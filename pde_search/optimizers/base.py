@@ -160,7 +160,10 @@ class Optimizer:
         """Why this optimiser cannot plan from a take-off outside the area (None when it can)."""
         if cls.takeoff_outside:
             return None
-        ok = sorted({c.name for c in _subclasses(Optimizer) if c.takeoff_outside})  # the registry's, not imported
+        # the registry's algorithms (pde_search.optimizers.ALGORITHMS, not imported here: it imports this module)
+        # are this package's subclasses; the fleet planner's own subclass (pde_search.fleet) is not one
+        ok = sorted({c.name for c in _subclasses(Optimizer)
+                     if c.takeoff_outside and c.__module__.startswith(__package__ + ".")})
         return (f"{cls.name} plans steps that start inside it; a take-off outside the area is planned by "
                 f"{', '.join(ok)} (the first leg is the transit in)")
 
