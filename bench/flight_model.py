@@ -230,7 +230,7 @@ def wind_section(rows) -> list[str]:
              "model is checked at the ones listed (see the notes) and shown at every 45 degrees. "
              f"Target: within {WIND_TARGET_PCT:g} % of each flown time. Reproduce: "
              "`.venv/bin/python bench/flight_model.py` (this whole file), "
-             "`.venv/bin/python -m pytest -q tests/test_wind.py` (a test per row).\n")
+             "`.venv/bin/python -m pytest -q tests/flight/test_wind.py` (a test per row).\n")
     L.append("| flight | commanded (m/s) | wind (m/s) | directions checked (from, deg) | flown (s) | model (s) "
              "| error | met | model at N / NE / E / SE / S / SW / W / NW (s) |")
     L.append("|---|---|---|---|---|---|---|---|---|")

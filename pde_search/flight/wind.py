@@ -33,13 +33,13 @@ The model (ArduCopter, :func:`pde_search.flight.arducopter.wind_ground_speed`; p
   the target moves as fast as the vehicle does; an S-curve at the achievable speed is the same
   flight up to the shape of the speed changes (checked against the table below).
 - calm air (wind 0) takes exactly the calm code path: the predictions are bit-for-bit those of the
-  calm model (tests/test_wind.py holds a snapshot).
+  calm model (tests/flight/test_wind.py holds a snapshot).
 
 Fitted: ``drag_linear_fraction`` = 0.6 to the 150 m leg flown across an 8 m/s wind (26.2 s flown;
 f = 0 gives 23.9 s, f = 1 30.7 s); V stays the calm logs' 10 m/s, which the head-wind flights
 confirm (into 4 and 8 m/s the SITL vehicle made good 6 and 2 m/s).
 :data:`pde_search.flight.wind_flights.SITL_WIND_FLIGHTS` are the flights the model is checked
-against (bench/flight_model.py, tests/test_wind.py).
+against (bench/flight_model.py, tests/flight/test_wind.py).
 
 Not modelled: the position controller's transient errors in wind (a corner flown downwind
 overshoots by the distance the vehicle needs to absorb the change of drag: no wind log here

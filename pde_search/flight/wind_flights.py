@@ -1,7 +1,7 @@
 """The flights the wind model is checked against (issue 'fly in the wind'): the measured times of
 the ArduCopter 4.7 SITL flights in a steady wind (:data:`SITL_WIND_FLIGHTS`), the patterns they
 flew, and the model's times for them (:func:`predicted_times`; bench/flight_model.py,
-tests/test_wind.py). Apart from :mod:`pde_search.flight.wind` so that the wind model itself does
+tests/flight/test_wind.py). Apart from :mod:`pde_search.flight.wind` so that the wind model itself does
 not import the trajectory predictor that uses it.
 """
 from __future__ import annotations

@@ -9,7 +9,7 @@ scenario every look detects independently, so for any set of looks
     J = P(detected) = sum_k w_k J_k,    J_k = J of the looks against scenario k alone,
 
 exactly, on the same grid and the same covering rule (the reference oracle's J per scenario,
-weighted: ``tests/test_mixture.py``). After looks that found nothing the scenarios' weights are
+weighted: ``tests/model/test_mixture.py``). After looks that found nothing the scenarios' weights are
 ``w_k (1 - J_k) / (1 - J)`` (Bayes), what :func:`scenario_report` tells the search manager.
 
 - :func:`make_evaluator` is what every planner calls: a :class:`FastEvaluator` for a single

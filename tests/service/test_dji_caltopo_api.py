@@ -1,20 +1,18 @@
 """DJI WPML, Litchi and CalTopo through the running service (real uvicorn, worker, SQLite file): a
 CalTopo map becomes a request (POST /caltopo/request) that plans as it is, and its files read back
-with the independent parsers of tests/test_dji_litchi.py and tests/test_caltopo.py."""
+with the independent parsers of tests/flight/test_dji_litchi.py and tests/test_caltopo.py."""
 from __future__ import annotations
 
 import csv
 import io
 import json
-import sys
 import time
 from pathlib import Path
 
 import pytest
 import xmlschema
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/
-from test_dji_litchi import check_litchi, check_wpml  # noqa: E402
+from tests.flight.test_dji_litchi import check_litchi, check_wpml  # noqa: E402
 
 MAP = Path(__file__).resolve().parents[1] / "data" / "caltopo_three_segments.json"
 TOKEN = "s3cret-token"

@@ -25,7 +25,7 @@ from pde_search.geojson import plan_geojson
 from pde_search.planner import make_plan
 from pde_search.presets import PRESETS, get_preset
 
-HERE = Path(__file__).parent
+HERE = Path(__file__).resolve().parent.parent  # tests/: its wpml/ schemas and data/
 W = "{http://www.dji.com/wpmz/1.0.2}"
 K = "{http://www.opengis.net/kml/2.2}"
 #: DJI's enum tables: model -> (droneEnumValue, droneSubEnumValue, payloadEnumValue)

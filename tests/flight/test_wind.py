@@ -26,7 +26,7 @@ from pde_search.flight.wind import (
 )
 from pde_search.flight.wind_flights import SITL_WIND_FLIGHTS, flight_plan_of, predicted_times
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/
 import calm_snapshot  # noqa: E402  (tests/calm_snapshot.py)
 
 TOLERANCE = 0.10  # the target: each wind flight's time within 10 % of the flown time

@@ -29,8 +29,8 @@ from pde_search.planner import make_plan
 from pde_search.presets import get_preset
 
 NEW = ["de", "pso", "ga", "gwo", "gsk", "parallel_track", "expanding_square"]
-SEEDED = {"pde_seeded"}  # PDE started from the best pattern paths (tests/test_seeded.py)
-FLYABLE = {"flyable_pde"}  # flight-plan genes scored on the flown looks (tests/test_flyable.py)
+SEEDED = {"pde_seeded"}  # PDE started from the best pattern paths (tests/optimizers/test_seeded.py)
+FLYABLE = {"flyable_pde"}  # flight-plan genes scored on the flown looks (tests/optimizers/test_flyable.py)
 ALL = sorted(n for n in ALGORITHMS if n not in FLYABLE)  # the paper's comparison: idealised polar paths
 PATTERNS = {"parallel_track", "expanding_square"}
 

@@ -1,5 +1,5 @@
 """Fast evaluator vs the reference oracle on the paper's paths, and analytic checks of the fitness
-(SPEC section 4). General looks (several sensors, a fixed set, injected bugs): tests/test_sweep.py."""
+(SPEC section 4). General looks (several sensors, a fixed set, injected bugs): tests/model/test_sweep.py."""
 import subprocess
 import sys
 

@@ -11,7 +11,7 @@ from pde_search.geo import compass_deg, math_rad
 from pde_search.model.camera import Camera, detection_probability, footprint_shape
 from pde_search.presets import PRESETS
 
-DOC = (Path(__file__).resolve().parents[1] / "docs" / "model.md").read_text()
+DOC = (Path(__file__).resolve().parents[2] / "docs" / "model.md").read_text()
 
 
 def _table(after: str, end: str | None = None) -> list[list[str]]:

@@ -1,0 +1,1 @@
+"""Tests of pde_search/optimizers/ (PDE, its rivals, the patterns, flyable_pde)."""
