@@ -48,12 +48,12 @@ def test_a_first_run_says_it_compiles_then_how_long_it_took():
     """CompileNotice (the CLI's plan): silent while kernels load from the cache, one line when numba starts
     compiling one of the package's kernels, one when planning starts. A fresh, uncached dispatcher of one of
     the package's kernels stands in for a fresh install."""
-    from pde_search.optimizers import legs
+    from pde_search import angles
 
-    fresh = nb.njit(legs._wrap.py_func)  # same module and name, no cache: it compiles at its first call
+    fresh = nb.njit(angles.wrap_angle.py_func)  # same module and name, no cache: it compiles at its first call
     out = io.StringIO()
     with warmup.CompileNotice(out) as notice:
-        legs._wrap(1.0)  # in the cache (or compiled already): nothing said... unless it compiles now
+        angles.wrap_angle(1.0)  # in the cache (or compiled already): nothing said... unless it compiles now
         before = out.getvalue()
         fresh(4.0)
         notice.planning()

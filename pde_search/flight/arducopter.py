@@ -83,6 +83,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..angles import wrap_pi
 from .scurve import LEG_SIZE, P_LENGTH, P_T, P_TA, P_VC, leg_profile, leg_state
 
 # layout of the parameter vector (SI units), see vehicle.ArduCopter.to_array
@@ -120,16 +121,6 @@ _TRACK_ACCEL = 0.5
 #: in wind, no leg is planned slower than this (m/s): a leg the vehicle cannot fly against
 #: the wind crawls (the planner refuses such winds: pde_search.flight.wind.check_wind)
 MIN_WIND_GROUND_SPEED = 0.05
-
-
-@njit(cache=True, inline='always')
-def wrap_pi(a):
-    """Angle wrapped to (-pi, pi]."""
-    two_pi = 2.0 * math.pi
-    a = (a + math.pi) - two_pi * math.floor((a + math.pi) / two_pi)   # in [0, 2 pi)
-    if a <= 0.0:
-        a += two_pi
-    return a - math.pi
 
 
 @njit(cache=True, inline='always')

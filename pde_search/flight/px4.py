@@ -41,6 +41,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..angles import wrap_pi
+
 K_CRUISE = 0        # MPC_XY_CRUISE (m/s)
 K_VEL_MAX = 1       # MPC_XY_VEL_MAX (m/s)
 K_ACCEL = 2         # MPC_ACC_HOR (m/s^2)
@@ -74,15 +76,6 @@ C_DIR = 15      # +1 counter-clockwise turn, -1 clockwise
 C_TARC = 16     # arc duration
 C_WAIT = 17     # standing time at the end waypoint (hold / yaw wait)
 N_COLS = 18
-
-
-@njit(cache=True, inline='always')
-def _wrap(a):
-    two_pi = 2.0 * math.pi
-    a = (a + math.pi) - two_pi * math.floor((a + math.pi) / two_pi)
-    if a <= 0.0:
-        a += two_pi
-    return a - math.pi
 
 
 @njit(cache=True, inline='always')
@@ -349,11 +342,11 @@ def _yaw_targets(wx, wy, yaw_mode, yaw_arg, yaw_rate, psi0, complete, params, ts
         dy = wy[i + 1] - wy[i]
         if yaw_mode[i] == 0:
             goal = math.atan2(dy, dx) if dx * dx + dy * dy > 0.0 else target
-            d = _wrap(goal - target)
+            d = wrap_pi(goal - target)
         elif yaw_mode[i] == 2:
             d = yaw_arg[i]
         else:
-            d = _wrap(yaw_arg[i] - target)
+            d = wrap_pi(yaw_arg[i] - target)
             if yaw_mode[i] == 3 and d < 0.0:
                 d += 2.0 * math.pi
             elif yaw_mode[i] == 4 and d > 0.0:
@@ -390,7 +383,7 @@ def _sample_yaw(tstart, base, delta, rate, params, t, out_psi):
     omega = 0.0
     k = 0
     while k < m and t[k] < 0.0:
-        out_psi[k] = _wrap(psi)
+        out_psi[k] = wrap_pi(psi)
         k += 1
     tcur = 0.0
     cur = 0
@@ -410,7 +403,7 @@ def _sample_yaw(tstart, base, delta, rate, params, t, out_psi):
             omega = 0.0
             t_next = tstart[cur + 1] if cur < n - 1 else np.inf
             while k < m and t[k] < t_next:
-                out_psi[k] = _wrap(psi)
+                out_psi[k] = wrap_pi(psi)
                 k += 1
             tcur = t_next
             continue
@@ -428,7 +421,7 @@ def _sample_yaw(tstart, base, delta, rate, params, t, out_psi):
             omega = want
         psi_new = psi + omega * h
         while k < m and t[k] < tcur + h:
-            out_psi[k] = _wrap(psi + (psi_new - psi) * (t[k] - tcur) / h)
+            out_psi[k] = wrap_pi(psi + (psi_new - psi) * (t[k] - tcur) / h)
             k += 1
         psi = psi_new
         tcur += h
@@ -444,7 +437,7 @@ def fly(wx, wy, speed, hold, yaw_mode, yaw_arg, yaw_rate, psi0, params, t,
         for k in range(m):
             out_x[k] = wx[0]
             out_y[k] = wy[0]
-            out_psi[k] = _wrap(psi0)
+            out_psi[k] = wrap_pi(psi0)
             out_speed[k] = 0.0
         return 0.0
     plan = np.zeros((n, N_COLS))

@@ -18,15 +18,10 @@ import math
 import numba as nb
 import numpy as np
 
+from ..angles import wrap_angle
 from .problem import Problem
 
 TWO_PI = 2.0 * math.pi
-
-
-@nb.njit(cache=True, inline="always")
-def wrap_angle(a):
-    """Wrap an angle (rad) into [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @nb.njit(cache=True, inline="always")

@@ -37,6 +37,7 @@ import math
 import numba as nb
 import numpy as np
 
+from ..angles import wrap_angle
 from ..flight import arducopter as _ac
 from ..flight import px4 as _px4
 from ..flight.flown import predict_flight
@@ -57,11 +58,6 @@ MIN_LEG_M = 0.5
 MIN_SWEEP_RATE_DPS = 1.0
 #: autopilot codes of the compiled kernels
 ARDUPILOT, PX4 = 0, 1
-
-
-@nb.njit(cache=True)
-def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @nb.njit(cache=True)
@@ -110,7 +106,7 @@ def decode_route(genes, k_legs, dec, wx, wy, speed, hold, yaw_mode, yaw_arg, yaw
             speed[n] = v
             hold[n] = h
             yaw_mode[n] = 1
-            yaw_arg[n] = _wrap(heading + yaw)
+            yaw_arg[n] = wrap_angle(heading + yaw)
             r = abs(yaw) / h
             r = max(r, math.radians(MIN_SWEEP_RATE_DPS))
             yaw_rate[n] = min(r, rate_max) if use_rate > 0.5 else 0.0
