@@ -442,7 +442,7 @@ def sortie_geojson(doc: dict, segments: list[Segment] | None = None, *, looks=No
     from shapely.ops import unary_union
 
     from .geo import LocalFrame
-    from .sortie_geojson import predicted_looks, predicted_track
+    from .search.geojson import predicted_looks, predicted_track
 
     plan = doc.get("plan") if isinstance(doc, dict) else None
     if not isinstance(plan, dict) or not isinstance(plan.get("frame"), dict) or "problem" not in plan:

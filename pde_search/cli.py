@@ -265,7 +265,7 @@ def _cmd_plan(args) -> int:
     kind = jobs.get(jobs.SORTIE if args.after else job.kind)  # the request's kind; --after: a later sortie
     spec = job.context()  # what the service stores in the plan's spec column
     if args.after:  # a sortie of a search: the earlier sorties' flown looks are its fixed prefix
-        from .search_cli import earlier_sorties, load_after
+        from .search.after import earlier_sorties, load_after
 
         fixed, earlier = earlier_sorties(load_after(args.after), job.frame)
         spec.update(fixed=fixed.to_dict(), search={"sortie": len(earlier) + 1, "earlier": earlier})
@@ -406,7 +406,7 @@ def _cmd_export(args) -> int:
     if args.caltopo is not None:
         options["segments"] = _read_caltopo(args.caltopo).segments
     if args.looks is not None:
-        from .search_cli import load_after
+        from .search.after import load_after
 
         options["looks"] = load_after([args.looks])[0][1]
     content, _media_type = render(doc, args.format, autopilot=args.autopilot, **options)
@@ -425,7 +425,7 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_flown(args) -> int:
-    from .search_cli import flown_command
+    from .search.after import flown_command
 
     return flown_command(args)
 

@@ -43,7 +43,7 @@ waypoint per look and no flown prediction). A mixture target adds ``plan.scenari
 detection and the scenario's posterior weight) and its ``belief`` holds the mixture's ``mass`` grid
 (:func:`pde_search.model.mixture.mixture_coarse_grid`). A sortie of a search (planned after earlier
 sorties' flown looks) adds ``plan.search`` and the ``earlier_track`` / ``earlier_footprint``
-features: :mod:`pde_search.sortie_geojson` (docs/searches.md). Coordinates are [lon, lat] in WGS84 degrees;
+features: :mod:`pde_search.search.geojson` (docs/searches.md). Coordinates are [lon, lat] in WGS84 degrees;
 polygon rings are closed with counter-clockwise exteriors. Headings are compass degrees.
 """
 from __future__ import annotations

@@ -194,7 +194,7 @@ def plan_job(job: Job, ctx: Context) -> dict:
 
 
 def _sortie_summary(doc: dict) -> dict:
-    from .sortie_geojson import search_summary
+    from .search.geojson import search_summary
 
     summary = _plan_summary(doc)
     search = search_summary(doc)
@@ -216,7 +216,7 @@ def sortie_job(job: Job, ctx: Context) -> dict:
     search section (``spec["search"]``: ``{"sortie": n, "earlier": [...]}``; :func:`add_search`)."""
     from .geojson import plan_geojson
     from .model.looks import Looks
-    from .sortie_geojson import add_search
+    from .search.geojson import add_search
 
     search = job.spec["search"]
     plan = _make_plan(job, ctx, fixed=Looks.from_dict(job.spec["fixed"]))

@@ -170,7 +170,7 @@ def test_a_segment_away_from_the_track_has_no_pod_and_the_area_is_the_default(pl
 
 def test_flown_looks_instead_of_the_plan(planned):
     from pde_search.model.looks import Looks
-    from pde_search.sortie_geojson import predicted_looks
+    from pde_search.search.geojson import predicted_looks
 
     looks = predicted_looks(planned)
     first = Looks(*(getattr(looks, f)[:5] for f in Looks.FIELDS))  # a sortie cut short after 5 photos

@@ -26,7 +26,7 @@ from pde_search.geo import LocalFrame
 from pde_search.model.looks import Looks
 from pde_search.model.posterior import sortie_outlook
 from pde_search.model.problem import Problem
-from pde_search.sortie_geojson import predicted_looks, predicted_track
+from pde_search.search.geojson import predicted_looks, predicted_track
 
 from . import planning
 from .planning import JobSpec

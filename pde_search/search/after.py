@@ -4,7 +4,7 @@
   (the same JSON as ``pde-search looks LOG --out``: ``Looks.to_dict()`` + ``ingestion``);
 - ``pde-search plan ... --after LOOKS.json [--after LOOKS2.json ...]``: plan the next sortie with
   the earlier sorties' flown looks as its fixed prefix; its GeoJSON gets ``plan.search``
-  (:mod:`pde_search.sortie_geojson`). Every look's ``t_s`` counts from the moment the person was
+  (:mod:`pde_search.search.geojson`). Every look's ``t_s`` counts from the moment the person was
   last seen, so the next sortie must be planned with the same last-seen time.
 """
 from __future__ import annotations
@@ -14,8 +14,8 @@ import sys
 
 import numpy as np
 
-from .errors import InvalidParameter
-from .model.looks import Looks
+from ..errors import InvalidParameter
+from ..model.looks import Looks
 
 
 def load_after(paths: list[str]) -> list[tuple[str, Looks, str]]:
@@ -37,7 +37,7 @@ def load_after(paths: list[str]) -> list[tuple[str, Looks, str]]:
 
 
 def earlier_sorties(after: list[tuple[str, Looks, str]], frame) -> tuple[Looks, list[dict]]:
-    """The fixed prefix and the ``earlier`` entries of :func:`pde_search.sortie_geojson.add_search`
+    """The fixed prefix and the ``earlier`` entries of :func:`pde_search.search.geojson.add_search`
     (the track through each sortie's looks)."""
     earlier = []
     for i, (_path, looks, source) in enumerate(after):
@@ -50,7 +50,7 @@ def earlier_sorties(after: list[tuple[str, Looks, str]], frame) -> tuple[Looks, 
 
 def flown_command(args) -> int:
     """``pde-search flown PLAN.geojson --out LOOKS.json``."""
-    from .sortie_geojson import predicted_looks
+    from .geojson import predicted_looks
 
     try:
         with open(args.plan) as f:

@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model.fitness import FastEvaluator
-from .model.looks import Looks
-from .model.posterior import posterior_heat_map, sortie_outlook
-from .planner import Plan
+from ..model.fitness import FastEvaluator
+from ..model.looks import Looks
+from ..model.posterior import posterior_heat_map, sortie_outlook
+from ..planner import Plan
 
 SEARCH_FEATURE_KINDS = ("earlier_track", "earlier_footprint")
 #: at most this many earlier footprints are written (the newest); the posterior counts every look
@@ -83,8 +83,8 @@ def add_search(doc: dict, plan: Plan, *, sortie: int, earlier: list[dict]) -> di
 def predicted_looks(doc: dict) -> Looks:
     """The looks a plan GeoJSON says its sortie flies (its ``look`` features: pose, time after the first
     leg, altitude; footprint and P_D from ``plan.problem``'s camera): what "flown as planned" stores."""
-    from .geo import math_rad
-    from .model.problem import Problem
+    from ..geo import math_rad
+    from ..model.problem import Problem
 
     problem = Problem.from_dict(doc["plan"]["problem"])
     feats = sorted((f["properties"] for f in doc["features"] if f["properties"].get("kind") == "look"),

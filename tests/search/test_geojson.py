@@ -16,7 +16,7 @@ from pde_search.model.problem import Problem
 from pde_search.model.reference import looks_curve, looks_survival
 from pde_search.planner import make_plan
 from pde_search.presets import get_preset
-from pde_search.sortie_geojson import SEARCH_FEATURE_KINDS, add_search, search_summary
+from pde_search.search.geojson import SEARCH_FEATURE_KINDS, add_search, search_summary
 
 
 def _problem(t_start_s: float) -> Problem:

@@ -10,7 +10,7 @@ from pde_search.cli import main
 from pde_search.model.looks import Looks
 from pde_search.model.posterior import sortie_outlook
 from pde_search.model.problem import Problem
-from pde_search.sortie_geojson import predicted_looks
+from pde_search.search.geojson import predicted_looks
 
 PLAN = ["plan", "--scenario", "experiment", "--population", "10", "--iterations", "2", "--cell-m", "2", "--quiet"]
 

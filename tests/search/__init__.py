@@ -1,0 +1,1 @@
+"""Tests of pde_search/search/ (a search of several sorties)."""
