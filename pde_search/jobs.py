@@ -181,7 +181,7 @@ def _terrain(job: Job, plan) -> dict | None:
 
 
 #: the single plan's kernels: both flight models, the flyable route decoder, the default and the paper's planners
-_PLAN_TASKS = ("ardupilot", "px4", "routes", "flyable", "mixture", "paper")
+_PLAN_TASKS = ("ardupilot", "px4", "routes", "flyable", "mixture", "paper", "regions")
 
 
 @register(PLAN, warm_up=_PLAN_TASKS)

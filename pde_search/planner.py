@@ -23,6 +23,7 @@ from .flight.wind import check_wind
 from .geo import LocalFrame
 from .model.looks import Looks
 from .model.mixture import make_evaluator, scenario_report
+from .model.prior import region_report
 from .model.problem import Problem
 from .optimizers import OptimizeResult, Progress, get_optimizer
 
@@ -39,7 +40,9 @@ class Plan:
     flown_curve: cumulative detection probability after each flown look (time order;
     counting the fixed looks first when there are any); fixed: looks that were already
     taken (earlier sorties, other vehicles), or None; scenarios: for a mixture target, what the
-    flown looks found out per scenario (:func:`pde_search.model.mixture.scenario_report`), else None.
+    flown looks found out per scenario (:func:`pde_search.model.mixture.scenario_report`), else None;
+    regions: for a prior of regions, what they found out per region and outside them
+    (:func:`pde_search.model.prior.region_report`), else None.
     """
 
     problem: Problem
@@ -50,6 +53,7 @@ class Plan:
     flown_curve: np.ndarray
     fixed: Looks | None = None
     scenarios: list[dict] | None = None
+    regions: dict | None = None
 
     @property
     def detection_probability(self) -> float:
@@ -121,5 +125,6 @@ def make_plan(
             flight = predict_flight(problem, path_flight_plan(problem, result.path.xs, result.path.ys), vehicle)
             flown_curve = evaluator.looks_curve(flight.looks)
         scenarios = scenario_report(evaluator, flight.looks)
+        regions = region_report(problem, flight.looks, fixed)  # a prior of regions: POD and posterior POA
     return Plan(problem, frame, result, vehicle, flight, flown_curve,
-                fixed if fixed is not None and len(fixed) else None, scenarios)
+                fixed if fixed is not None and len(fixed) else None, scenarios, regions)

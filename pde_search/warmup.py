@@ -124,6 +124,22 @@ def _mixture(threads):
     make_plan(problem, preset.frame, algorithm="flyable_pde", population=4, iterations=1, seed=0, threads=threads)
 
 
+def _regions(threads):
+    """A prior of regions (POA polygons) planned by the default planner: the kernels' grid specialisation
+    (pde_search.model.masses: the same kernels compiled for a (ny, nx) mass grid)."""
+    from .model.prior import Region
+    from .planner import make_plan
+    from .presets import get_preset
+
+    preset = get_preset("experiment")
+    problem = preset.problem(cell_m=4.0)
+    problem = problem.with_(regions=(Region(((4.0, 4.0), (40.0, 4.0), (40.0, 40.0)), 0.6),))
+    plan = make_plan(problem, preset.frame, algorithm="flyable_pde", population=4, iterations=1, seed=0,
+                     threads=threads)
+    make_plan(problem, preset.frame, algorithm="pde", population=4, iterations=1, seed=0, threads=threads,
+              fixed=plan.flight.looks)  # the polar genes' kernel, a fixed set and the curve
+
+
 def _searches(threads):
     """A search's kernels: the outlook of a next sortie, the posterior heat map."""
     from .model.posterior import posterior_heat_map, sortie_outlook
@@ -192,6 +208,7 @@ TASKS = (
     Task("fleet_sep", "fleet separation check", _fleet_kernel("sep"), after=("routes",), parallel_only=True),
     Task("fleet_joint", "fleet joint check", _fleet_kernel("joint"), after=("routes",), parallel_only=True),
     Task("mixture", "mixture target (scenarios)", _mixture, after=("flyable",)),
+    Task("regions", "prior of regions (POA polygons)", _regions, after=("flyable", "paper")),
     Task("paper", "paper's planner (pde)", _plan("pde")),
     Task("searches", "search outlook and heat map", _searches, after=("paper",)),
     Task("fleet", "fleet planner", _fleet, after=("flyable", "fleet_sep", "fleet_joint")),

@@ -77,6 +77,8 @@ class Belief:
         if problem.scenarios:  # not one Gaussian: each scenario's belief is (Problem.scenario_problems)
             raise ValueError("a mixture target has one belief per scenario: use problem.scenario_problems() "
                              "(or pde_search.model.mixture.make_evaluator for J)")
+        if problem.regions:  # not a Gaussian: pde_search.model.prior.RegionBelief (belief_of)
+            raise ValueError("a prior of regions is not a Gaussian: use pde_search.model.prior.belief_of(problem)")
         self.problem = problem
         nx, ny = problem.grid_shape
         c = problem.cell_m

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from .masses import cell_mass, n_cols
 from .runs import look_runs
 
 
@@ -23,7 +24,7 @@ def looks_curve(x, y, psi, t, geom, p_d, mass_x, mass_y, cell, vx, vy, fixed, ou
     Arguments as :func:`pde_search.model.sweep.looks_j`; ``out`` float64[n]. Returns J(A + looks).
     """
     a_row0, a_nrows, a_start, a_col, a_w, a_s, j_fixed = fixed
-    nx = mass_x.shape[0]
+    nx = n_cols(mass_x)
     ny = mass_y.shape[0]
     n = x.shape[0]
     row0, start, lo, hi, look = look_runs(x, y, psi, t, geom, cell, nx, ny, vx, vy)
@@ -51,7 +52,7 @@ def looks_curve(x, y, psi, t, geom, p_d, mass_x, mass_y, cell, vx, vy, fixed, ou
             q = 1.0 - p_d[k]
             acc = 0.0
             for c in range(lo[i], hi[i] + 1):
-                acc += mass_x[c] * surv[c]
+                acc += cell_mass(mass_x, j, c) * surv[c]
                 surv[c] *= q
             p_first[k] += my * p_d[k] * acc
         for c in range(cmin, cmax + 1):

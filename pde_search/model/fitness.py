@@ -28,9 +28,10 @@ import numpy as np
 from .belief import Belief
 from .curve import looks_curve as _looks_curve
 from .looks import Looks, path_looks
+from .masses import n_cols
 from .path import decode_args, decode_looks_into
 from .problem import Problem
-from .sweep import fixed_set, looks_j, looks_j_cs, new_workspace, no_fixed, prefix_sums, run_capacity
+from .sweep import fixed_set, looks_j, looks_j_cs, new_workspace, no_fixed, prefix_sums, row_prefix_sums, run_capacity
 
 
 @nb.njit(cache=True, parallel=True)
@@ -45,7 +46,7 @@ def _population_fitness(n_threads, n, genes, dargs, t_start, dt, geom, p_d, mass
     A chunk's J values do not depend on the thread that computes them.
     """
     n_pop = genes.shape[0]
-    nx = mass_x.shape[0]
+    nx = n_cols(mass_x)
     ny = mass_y.shape[0]
     workspaces = [new_workspace(n, nx, ny, run_cap) for _ in range(n_threads)]
     looks = np.empty((n_threads, 5, n))  # per thread: x, y, psi, cos psi, sin psi
@@ -117,20 +118,34 @@ class FastEvaluator:
     """Fitness of looks and paths of one problem; J in [0, 1].
 
     fixed: looks already taken (or planned for other vehicles), counted in every J:
-    ``looks_fitness(B)`` is J(A + B). ``evaluations`` counts the J and curve evaluations.
-    Holds only 1-D arrays (O(map side) memory); not for concurrent use from several Python
+    ``looks_fitness(B)`` is J(A + B). A problem with a prior of regions (``problem.regions``,
+    :mod:`pde_search.model.prior`) is scored on its (ny, nx) mass grid, or on ``mass`` when given
+    (one region's own belief, for the report): ``mass_x`` is then that grid, ``cum_x`` its per-row
+    prefix sums and ``mass_y`` ones (:mod:`pde_search.model.masses`). ``evaluations`` counts the J and
+    curve evaluations.
+    Holds only 1-D arrays for a Gaussian (O(map side) memory); not for concurrent use from several Python
     threads (its scratch arrays are reused), :meth:`population_fitness` is parallel inside.
     """
 
-    def __init__(self, problem: Problem, fixed: Looks | None = None):
+    def __init__(self, problem: Problem, fixed: Looks | None = None, mass: np.ndarray | None = None):
         if problem.scenarios:  # its sigma and velocity are only the mixture's reference
             raise ValueError("a mixture target's J is the weighted sum over its scenarios: use "
                              "pde_search.model.mixture.make_evaluator(problem), not FastEvaluator")
         self.problem = problem
-        belief = Belief(problem)
-        self.mass_x = belief.mass_x
-        self.mass_y = belief.mass_y
-        self.cum_x = prefix_sums(self.mass_x)
+        if problem.regions or mass is not None:  # a prior of regions: the (ny, nx) grid (model/masses.py)
+            from .prior import RegionBelief
+
+            belief = RegionBelief(problem)
+            grid = belief.grid() if mass is None else np.ascontiguousarray(mass, dtype=np.float64)
+            self.mass_x = grid
+            self.mass_y = np.ones(grid.shape[0])
+            self.cum_x = row_prefix_sums(grid)
+        else:
+            belief = Belief(problem)
+            self.mass_x = belief.mass_x
+            self.mass_y = belief.mass_y
+            self.cum_x = prefix_sums(self.mass_x)
+        self.nx, self.ny = belief.nx, belief.ny
         self.cell = float(problem.cell_m)
         self.vx, self.vy = belief.velocity_xy
         n = problem.looks
@@ -140,7 +155,7 @@ class FastEvaluator:
         self.t_start = float(problem.t_start_s)
         self.dt = float(problem.dt_s)
         self.dargs = np.array(decode_args(problem), dtype=np.float64)
-        self.run_cap = run_capacity(n, max(fp.r1, fp.r2), self.cell, len(self.mass_y))
+        self.run_cap = run_capacity(n, max(fp.r1, fp.r2), self.cell, self.ny)
         self.n_reachable = reachable_looks(problem)
         self.fixed_looks = fixed if fixed is not None else Looks.empty()
         if len(self.fixed_looks):
@@ -165,8 +180,8 @@ class FastEvaluator:
         if self._ws is None or self._ws[0].shape[0] < n:
             n = max(n, self.problem.looks)
             r_max = float(np.max(looks.geom[:, [0, 2]])) if len(looks) else 0.0
-            cap = run_capacity(n, max(r_max, self.problem.footprint.r2), self.cell, len(self.mass_y))
-            self._ws = new_workspace(n, len(self.mass_x), len(self.mass_y), cap)
+            cap = run_capacity(n, max(r_max, self.problem.footprint.r2), self.cell, self.ny)
+            self._ws = new_workspace(n, self.nx, self.ny, cap)
         return self._ws
 
     # ------------------------------------------------------------------ looks

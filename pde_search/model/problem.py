@@ -10,6 +10,7 @@ from dataclasses import dataclass, field, fields, replace
 
 from ..errors import InvalidParameter
 from .camera import Camera, detection_probability, footprint_shape
+from .prior import Region, check_grid, check_regions
 
 #: Largest number of looks a problem may have (a sanity bound, not a physical one).
 MAX_LOOKS = 2000
@@ -105,6 +106,11 @@ class Problem:
     its own sigma and velocity around the shared mu0; J = sum of w_k J_k, docs/model.md section 9),
     and ``sigma_m`` / ``target_velocity_xy_mps`` are only the mixture's reference (:meth:`with_scenarios`:
     the weighted-mean velocity, the weighted RMS sigma) that pattern seeds aim at and maps show.
+
+    regions: empty for a Gaussian prior. Otherwise the prior is these polygons with their POA
+    (:class:`pde_search.model.prior.Region`: uniform within each, the rest ``1 - sum POA`` uniform over
+    the rest of the area; docs/model.md section 11), moved by ``target_velocity_xy_mps`` (0: stationary);
+    ``mu0_xy`` and ``sigma_m`` are then only a reference for seeds and maps. Not with ``scenarios``.
     """
 
     width_m: float
@@ -123,10 +129,13 @@ class Problem:
     camera: Camera = field(default_factory=Camera)
     t_start_s: float = 0.0
     scenarios: tuple[Scenario, ...] = ()
+    regions: tuple[Region, ...] = ()
 
     def __post_init__(self):
         if not isinstance(self.scenarios, tuple):
             object.__setattr__(self, "scenarios", tuple(self.scenarios))
+        if not isinstance(self.regions, tuple):
+            object.__setattr__(self, "regions", tuple(self.regions))
         self.validate()
 
     # ------------------------------------------------------------------ checks
@@ -190,6 +199,12 @@ class Problem:
         check_belief(self.width_m, self.height_m, self.mu0_xy, self.sigma_m)
         if self.scenarios:
             self._validate_scenarios(t0 + self.looks * self.dt_s, check_belief)
+        if self.regions:
+            if self.scenarios:
+                raise InvalidParameter("regions", "a prior of regions with a mixture of scenarios is not supported "
+                                                  "yet: give one or the other")
+            check_regions(self.width_m, self.height_m, self.regions)
+            check_grid(*self.grid_shape, self.cell_m)
 
     def _validate_scenarios(self, t_end: float, check_belief) -> None:
         if len(self.scenarios) > MAX_SCENARIOS:
@@ -277,13 +292,15 @@ class Problem:
     # --------------------------------------------------------- (de)serialise
     def to_dict(self) -> dict:
         """The ``plan.problem`` member: exactly the contract keys, JSON-ready."""
-        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("camera", "scenarios")}
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("camera", "scenarios", "regions")}
         for k in ("start_xy", "mu0_xy", "target_velocity_xy_mps"):
             d[k] = [float(v) for v in d[k]]
         d["detection_probability_per_look"] = self.detection_probability
         d["camera"] = self.camera.to_dict()
         if self.scenarios:  # a mixture target only: a single target's dict is the paper's
             d["scenarios"] = [s.to_dict() for s in self.scenarios]
+        if self.regions:  # a prior of regions only
+            d["regions"] = [r.to_dict() for r in self.regions]
         return d
 
     @classmethod
@@ -292,7 +309,8 @@ class Problem:
         d.pop("detection_probability_per_look", None)
         cam = d.pop("camera", None) or {}
         scenarios = tuple(Scenario.from_dict(s) for s in d.pop("scenarios", None) or ())
+        regions = tuple(Region.from_dict(r) for r in d.pop("regions", None) or ())
         for k in ("start_xy", "mu0_xy", "target_velocity_xy_mps"):
             if k in d:
                 d[k] = tuple(d[k])
-        return cls(camera=Camera(**cam), scenarios=scenarios, **d)
+        return cls(camera=Camera(**cam), scenarios=scenarios, regions=regions, **d)

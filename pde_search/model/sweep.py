@@ -58,6 +58,7 @@ import numba as nb
 import numpy as np
 from numba.cpython.unsafe.numbers import trailing_zeros
 
+from .masses import cum_at, n_cols
 from .runs import LOOK_F, look_runs, prepare_looks_cs, run_ends, run_ends_2x2, settle_run
 
 
@@ -78,6 +79,16 @@ def prefix_sums(mass):
             comp += (v - t) + s
         s = t
         out[i + 1] = s + comp
+    return out
+
+
+def row_prefix_sums(grid: np.ndarray) -> np.ndarray:
+    """(ny, nx + 1) prefix sums of each row of a (ny, nx) mass grid, each row as :func:`prefix_sums`:
+    the ``cum_x`` of a belief that is not separable (:mod:`pde_search.model.masses`)."""
+    grid = np.ascontiguousarray(grid, dtype=np.float64)
+    out = np.empty((grid.shape[0], grid.shape[1] + 1))
+    for j in range(grid.shape[0]):
+        out[j] = prefix_sums(grid[j])
     return out
 
 
@@ -233,7 +244,7 @@ def _rows_one_pd(jmin, jmax, n_live, J0, J1, RB, order, act_o, act_j1, RL, RH, b
             while word != 0:
                 col = base + trailing_zeros(word)
                 word &= word - one
-                c = cum_x[col]
+                c = cum_at(cum_x, j, col)
                 row += om[np.uint64(cnt)] * (c - prev_c)
                 prev_c = c
                 cnt += dcount[col]
@@ -256,7 +267,7 @@ def looks_j_cs(x, y, psi, cos_psi, sin_psi, have_cs, t, geom, p_d, mass_x, cum_x
     (F, J0, J1, order, active, bucket, dcount, dcert, dlog, bits, lq, isq, qpow, om, state, RL, RH, RB, act_o,
      act_j1) = ws
     a_row0, a_nrows, a_start, a_col, a_w, a_s, j_fixed = fixed
-    nx = mass_x.shape[0]
+    nx = n_cols(mass_x)
     ny = mass_y.shape[0]
     n_live, jmin, jmax, mixed = prepare_looks_cs(x, y, psi, cos_psi, sin_psi, have_cs, t, geom, p_d, cell, nx, ny, vx,
                                                  vy, F, J0, J1, lq, isq, np.bool_(True))
@@ -367,7 +378,7 @@ def looks_j_cs(x, y, psi, cos_psi, sin_psi, have_cs, t, geom, p_d, mass_x, cum_x
                 g = 1.0 if isq[f_k] else 1.0 - math.exp(lq[f_k])
             else:
                 g = om[1]
-            row = g * (cum_x[f_hi + 1] - cum_x[f_lo])
+            row = g * (cum_at(cum_x, j, f_hi + 1) - cum_at(cum_x, j, f_lo))
         else:
             p = a_start[ar] if has_a else 0
             p_end = a_start[ar + 1] if has_a else 0
@@ -387,11 +398,11 @@ def looks_j_cs(x, y, psi, cos_psi, sin_psi, have_cs, t, geom, p_d, mass_x, cum_x
                         while p + 1 < p_end and a_col[p + 1] <= col:
                             p += 1
                         if a_col[p] > col:
-                            c = cum_x[col]
+                            c = cum_at(cum_x, j, col)
                         else:
-                            c = a_w[p] + a_s[p] * (cum_x[col] - cum_x[a_col[p]])
+                            c = a_w[p] + a_s[p] * (cum_at(cum_x, j, col) - cum_at(cum_x, j, a_col[p]))
                     else:
-                        c = cum_x[col]
+                        c = cum_at(cum_x, j, col)
                     if cnt > 0:
                         if mixed:
                             g = 1.0 if cert > 0 else 1.0 - math.exp(slog)
@@ -421,7 +432,7 @@ def fixed_set(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy):
     s[p] up to the next segment's column (the last segment of a row has s = 1), and
     w[p] = C_A(col[p]) = sum_{i < col[p]} mass_x[i] s_A(i).
     """
-    nx = mass_x.shape[0]
+    nx = n_cols(mass_x)
     row0, start, lo, hi, look = look_runs(x, y, psi, t, geom, cell, nx, mass_y.shape[0], vx, vy)
     n_rows = start.shape[0] - 1
     m = lo.shape[0]
@@ -459,7 +470,8 @@ def fixed_set(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy):
         cnt = 0
         cert = 0
         slog = 0.0
-        c_a = cum_x[ev_col[idx[0]]]
+        j = row0 + r
+        c_a = cum_at(cum_x, j, ev_col[idx[0]])
         e = 0
         row = 0.0
         while e < ne:
@@ -478,7 +490,7 @@ def fixed_set(x, y, psi, t, geom, p_d, mass_x, cum_x, mass_y, cell, vx, vy):
             out += 1
             if e < ne:
                 nxt = ev_col[idx[e]]
-                dc = cum_x[nxt] - cum_x[col]
+                dc = cum_at(cum_x, j, nxt) - cum_at(cum_x, j, col)
                 c_a += surv * dc
                 row += (1.0 - surv) * dc
         j_a += mass_y[row0 + r] * row

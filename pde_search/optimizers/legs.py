@@ -44,6 +44,7 @@ from ..flight.trajectory import FlightPlan, Leg, YawCommand
 from ..flight.vehicle import ArduCopter, Vehicle
 from ..geo import compass_deg
 from ..model.fitness import CHUNK, FastEvaluator, chunks_one_at_a_time
+from ..model.masses import n_cols
 from ..model.mixture import MixtureEvaluator, make_evaluator
 from ..model.problem import Problem
 from ..model.sweep import looks_j, new_workspace, run_capacity
@@ -241,7 +242,7 @@ def _population_flown_j(n_threads, genes, k_legs, dec, ap, params, n_looks, dt, 
     """J(A + the flown looks of each gene row) into ``out`` (parallel over rows, one workspace
     per thread, rows in chunks of CHUNK handed out one at a time)."""
     n_pop = genes.shape[0]
-    nx = mass_x.shape[0]
+    nx = n_cols(mass_x)
     ny = mass_y.shape[0]
     m = n_looks + 1
     t = photo_times(n_looks, dt, dec[10])

@@ -1,0 +1,351 @@
+"""A prior from the map: regions (polygons) with a probability of area, POA (docs/model.md section 11).
+
+What CalTopo / SARTopo segments and a search manager's consensus give: "segment A 40 %, B 25 %,
+C 15 %, the rest of the area 20 %". Each :class:`Region` is a polygon in the problem's local
+metres with its POA; the belief is uniform within each polygon, and the mass outside every
+polygon, ``1 - sum POA``, is uniform over the rest of the search area (0 when the POAs sum to 1).
+The belief is a weighted sum of uniform components, each normalised over its polygon's part of
+the area:
+
+    b0 = sum_k POA_k U(P_k ∩ area) + (1 - sum_k POA_k) U(area minus the union of the P_k)
+
+so overlapping polygons add their densities where they overlap, and ``J = sum_k POA_k J_k +
+POA_out J_out`` over the same looks (what :func:`region_report` tells the search manager).
+
+- **Cell masses by area fraction**: a cell's mass is the exact integral of b0 over the cell (as
+  for the Gaussian: SPEC section 4), ``POA_k area(cell ∩ P_k ∩ area) / area(P_k ∩ area)``
+  summed over the components; the covering rule is the one every evaluator shares (a cell is
+  seen when its centre, moved by the drift, lies in the footprint).
+- **Not separable**: the evaluators take the (ny, nx) grid and its per-row prefix sums
+  (:mod:`pde_search.model.masses`); memory 16 B per cell (1 km x 1 km at 1 m: 16 MB).
+- **Drift**: the whole prior moves by the problem's ``target_velocity_xy_mps`` (0: stationary,
+  what the service plans: a person in a segment is not walking a known course).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import InvalidParameter
+
+if TYPE_CHECKING:
+    from .problem import Problem
+
+#: most regions of a prior
+MAX_REGIONS = 64
+#: most vertices of one region's ring
+MAX_VERTICES = 10_000
+#: slack of the POA sum above 1 (rounding of percentages)
+POA_SUM_TOLERANCE = 1e-9
+#: most cells of a grid with a prior of regions: its mass grid and per-row prefix sums take 16 B per cell
+#: (4 M cells: 64 MB; 1 km x 1 km at 1 m is 1 M cells)
+MAX_GRID_CELLS = 4_000_000
+
+
+@dataclass(frozen=True)
+class Region:
+    """One polygon of a prior: its exterior ring ``vertices`` ((x, y) m in the local frame, not closed),
+    its probability of area ``poa`` in [0, 1] and an optional ``name`` (a segment's label)."""
+
+    vertices: tuple[tuple[float, float], ...]
+    poa: float
+    name: str | None = None
+
+    def to_dict(self) -> dict:
+        d: dict = {"vertices": [[float(x), float(y)] for x, y in self.vertices], "poa": float(self.poa)}
+        if self.name is not None:
+            d["name"] = self.name
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Region":
+        return cls(tuple((float(x), float(y)) for x, y in d["vertices"]), float(d["poa"]), d.get("name"))
+
+
+def _area_box(problem_or_w, h=None):
+    from shapely.geometry import box
+
+    return box(0.0, 0.0, problem_or_w, h)
+
+
+def clipped_polygons(width_m: float, height_m: float, regions) -> list:
+    """Each region's shapely polygon clipped to the search area [0, W] x [0, H] (unchecked)."""
+    from shapely.geometry import Polygon
+
+    area = _area_box(width_m, height_m)
+    return [Polygon(r.vertices).intersection(area) for r in regions]
+
+
+def check_grid(nx: int, ny: int, cell_m: float) -> None:
+    """Raise :class:`InvalidParameter` (``cell_m``) when a prior of regions' grid would pass MAX_GRID_CELLS."""
+    if nx * ny > MAX_GRID_CELLS:
+        raise InvalidParameter("cell_m", f"a prior of regions holds a mass for every cell: {nx} x {ny} = "
+                                         f"{nx * ny:.3g} cells of {cell_m:g} m; at most {MAX_GRID_CELLS:.3g}: use a "
+                                         "larger cell_m")
+
+
+def check_regions(width_m: float, height_m: float, regions) -> None:
+    """Raise :class:`InvalidParameter` naming ``regions[k]`` (its ``poa`` or its geometry) or ``regions``
+    (the POA sum) for a prior that is not one: a POA outside [0, 1], POAs summing above 1, a ring of
+    fewer than 3 vertices or not finite, a polygon that is not valid (self-intersecting: shapely's
+    ``is_valid``), a region without area inside the search area."""
+    from shapely.geometry import Polygon
+    from shapely.validation import explain_validity
+
+    if len(regions) > MAX_REGIONS:
+        raise InvalidParameter("regions", f"at most {MAX_REGIONS} regions, got {len(regions)}")
+    area = _area_box(width_m, height_m)
+    total = 0.0
+    for k, r in enumerate(regions):
+        name = f"regions[{k}]"
+        if not isinstance(r, Region):
+            raise InvalidParameter(name, f"must be a Region, got {type(r).__name__}")
+        try:
+            poa = float(r.poa)
+        except (TypeError, ValueError):
+            raise InvalidParameter(f"{name}.poa", f"must be a number, got {r.poa!r}") from None
+        if not (math.isfinite(poa) and 0.0 <= poa <= 1.0):
+            raise InvalidParameter(f"{name}.poa", f"must be a probability in [0, 1], got {r.poa!r}")
+        total += poa
+        if not 3 <= len(r.vertices) <= MAX_VERTICES:
+            raise InvalidParameter(f"{name}.vertices", f"a polygon needs 3 to {MAX_VERTICES} vertices, got "
+                                                       f"{len(r.vertices)}")
+        for x, y in r.vertices:
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise InvalidParameter(f"{name}.vertices", f"must be finite coordinates, got ({x}, {y})")
+        poly = Polygon(r.vertices)
+        if not poly.is_valid:
+            raise InvalidParameter(f"{name}.vertices", f"is not a valid polygon ({explain_validity(poly)}): "
+                                                       "self-intersecting or degenerate")
+        if not poly.area > 0:
+            raise InvalidParameter(f"{name}.vertices", "has no area")
+        inside = poly.intersection(area).area
+        if not inside > 1e-9 * poly.area:
+            raise InvalidParameter(name, f"lies wholly outside the search area [0, {width_m:g}] x [0, {height_m:g}] m")
+    if total > 1.0 + POA_SUM_TOLERANCE:
+        raise InvalidParameter("regions", f"the POAs sum to {total:.12g}; at most 1 (the rest of the area holds "
+                                          "1 - their sum)")
+    rest = outside_poa(regions)
+    if rest > 0:
+        from shapely import union_all
+
+        covered = union_all(clipped_polygons(width_m, height_m, regions)).area
+        if covered >= width_m * height_m * (1.0 - 1e-9):
+            raise InvalidParameter("regions", f"the regions cover the whole search area, so nothing can lie outside "
+                                              f"them: their POAs must sum to 1 (they leave {rest:.6g} outside)")
+
+
+def outside_poa(regions) -> float:
+    """The mass outside every region: 1 - sum POA, 0 when the POAs sum to 1 within POA_SUM_TOLERANCE."""
+    rest = 1.0 - math.fsum(float(r.poa) for r in regions)
+    return rest if rest > POA_SUM_TOLERANCE else 0.0
+
+
+def _edges(n: int, cell: float, extent: float) -> np.ndarray:
+    return np.minimum(np.arange(n + 1, dtype=float) * cell, extent)
+
+
+def cell_areas(poly, nx: int, ny: int, cell: float, width_m: float, height_m: float) -> np.ndarray:
+    """(ny, nx) area (m^2) of each grid cell ∩ the search area ∩ ``poly`` (a shapely polygon inside the
+    area): whole cells inside it by a prepared predicate, the cells its boundary crosses by exact
+    intersection."""
+    return edge_areas(poly, _edges(nx, cell, width_m), _edges(ny, cell, height_m))
+
+
+def edge_areas(poly, ex: np.ndarray, ey: np.ndarray) -> np.ndarray:
+    """(len(ey) - 1, len(ex) - 1) area (m^2) of each cell [ex[i], ex[i+1]] x [ey[j], ey[j+1]] ∩ ``poly``
+    (increasing edges, e.g. the planning grid's or a coarse grid's)."""
+    import shapely
+
+    nx, ny = len(ex) - 1, len(ey) - 1
+    out = np.zeros((ny, nx))
+    if poly.is_empty:
+        return out
+    minx, miny, maxx, maxy = poly.bounds
+    i0 = max(int(np.searchsorted(ex, minx, side="right")) - 2, 0)
+    i1 = min(int(np.searchsorted(ex, maxx, side="left")) + 1, nx - 1)
+    j0 = max(int(np.searchsorted(ey, miny, side="right")) - 2, 0)
+    j1 = min(int(np.searchsorted(ey, maxy, side="left")) + 1, ny - 1)
+    gi, gj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1))
+    ii, jj = gi.ravel(), gj.ravel()
+    boxes = shapely.box(ex[ii], ey[jj], ex[ii + 1], ey[jj + 1])
+    shapely.prepare(poly)
+    full = shapely.contains(poly, boxes)
+    touch = shapely.intersects(poly, boxes) & ~full
+    out[jj[full], ii[full]] = (ex[ii[full] + 1] - ex[ii[full]]) * (ey[jj[full] + 1] - ey[jj[full]])
+    if touch.any():
+        out[jj[touch], ii[touch]] = shapely.area(shapely.intersection(boxes[touch], poly))
+    return out
+
+
+def _whole_cells(nx: int, ny: int, cell: float, width_m: float, height_m: float) -> np.ndarray:
+    return np.outer(np.diff(_edges(ny, cell, height_m)), np.diff(_edges(nx, cell, width_m)))
+
+
+def component_grids(problem: "Problem") -> list[tuple[float, np.ndarray | None]]:
+    """(POA, the component's own belief: a (ny, nx) grid summing to 1) per region in the problem's order,
+    then the outside (its POA, None when it holds no mass). Raises :class:`InvalidParameter` (``regions``)
+    when mass must lie outside the regions but they cover the whole area."""
+    return _components(problem.regions, float(problem.width_m), float(problem.height_m), float(problem.cell_m))
+
+
+def _components(regions, w: float, h: float, c: float) -> list[tuple[float, np.ndarray | None]]:
+    nx, ny = math.ceil(w / c - 1e-9), math.ceil(h / c - 1e-9)  # Problem.grid_shape
+    polys = clipped_polygons(w, h, regions)
+    out: list[tuple[float, np.ndarray | None]] = []
+    covered = np.zeros((ny, nx))
+    for r, poly in zip(regions, polys):
+        a = cell_areas(poly, nx, ny, c, w, h)
+        covered += a
+        out.append((float(r.poa), a / a.sum()))
+    rest = outside_poa(regions)
+    if rest == 0.0:
+        out.append((0.0, None))
+        return out
+    from shapely import union_all
+
+    union = union_all(polys)
+    if abs(union.area - sum(p.area for p in polys)) > 1e-9 * max(union.area, 1.0):  # they overlap
+        covered = cell_areas(union, nx, ny, c, w, h)
+    left = np.maximum(_whole_cells(nx, ny, c, w, h) - covered, 0.0)
+    left[left < 1e-9 * c * c] = 0.0  # rounding of cells wholly inside the regions
+    if not left.sum() > 1e-9 * w * h:
+        raise InvalidParameter("regions", f"the regions cover the whole search area, so nothing can lie outside "
+                                          f"them: their POAs must sum to 1 (they leave {rest:.6g} outside)")
+    out.append((rest, left / left.sum()))
+    return out
+
+
+@lru_cache(maxsize=4)
+def _prior_grid(regions, w: float, h: float, c: float) -> np.ndarray:
+    total = None
+    for poa, g in _components(regions, w, h, c):
+        if g is not None and poa > 0:
+            total = poa * g if total is None else total + poa * g
+    assert total is not None  # the POAs sum to more than 0 or the outside holds the rest
+    total /= total.sum()  # POAs summing to 1 within the tolerance: exactly 1
+    total.setflags(write=False)
+    return total
+
+
+def prior_grid(problem: "Problem") -> np.ndarray:
+    """The (ny, nx) cell masses of the problem's prior of regions (summing to 1; read-only, cached)."""
+    return _prior_grid(problem.regions, float(problem.width_m), float(problem.height_m), float(problem.cell_m))
+
+
+class RegionBelief:
+    """The belief of a prior of regions on the problem's grid, with the interface of
+    :class:`pde_search.model.belief.Belief` that the reference oracle uses (``grid``, ``centres_x``,
+    ``centres_y``, ``velocity_xy``, ``nx``, ``ny``, ``cell_m``); not separable (no mass_x, mass_y)."""
+
+    def __init__(self, problem: "Problem"):
+        if not problem.regions:
+            raise ValueError("RegionBelief needs a problem with regions (Belief is a Gaussian's)")
+        self.problem = problem
+        self.nx, self.ny = problem.grid_shape
+        self.cell_m = float(problem.cell_m)
+        self.velocity_xy = (float(problem.target_velocity_xy_mps[0]), float(problem.target_velocity_xy_mps[1]))
+
+    def centres_x(self) -> np.ndarray:
+        return (np.arange(self.nx) + 0.5) * self.cell_m
+
+    def centres_y(self) -> np.ndarray:
+        return (np.arange(self.ny) + 0.5) * self.cell_m
+
+    def grid(self) -> np.ndarray:
+        """(ny, nx) cell masses summing to 1."""
+        return prior_grid(self.problem)
+
+    def components(self) -> list[tuple[float, np.ndarray | None]]:
+        return component_grids(self.problem)
+
+
+def belief_of(problem: "Problem"):
+    """The problem's belief for the reference oracle: :class:`RegionBelief` for a prior of regions, else the
+    Gaussian :class:`pde_search.model.belief.Belief`."""
+    if problem.regions:
+        return RegionBelief(problem)
+    from .belief import Belief
+
+    return Belief(problem)
+
+
+# ------------------------------------------------------------------ what the search found out
+def region_report(problem: "Problem", looks, fixed=None) -> dict | None:
+    """What ``looks`` (a sortie, after the fixed looks A if any) found out per region; None without regions.
+
+    ``{"regions": [...], "outside": {...}}``: per region (problem order) ``index``, ``name``, ``poa``
+    (before the sortie), ``area_m2`` (inside the search area), ``pod`` (the sortie's probability of
+    detection if the person is in that region: J_k(B), or [J_k(A + B) - J_k(A)] / (1 - J_k(A)) after A)
+    and ``posterior_poa`` (the probability the person is there after the sortie found nothing:
+    POA_k (1 - J_k(A + B)) / (1 - J(A + B)); null if J = 1); ``outside`` the same for the rest of the
+    area (pod null when it holds no mass). The posterior POAs and the outside's sum to 1."""
+    if not problem.regions:
+        return None
+    from .fitness import FastEvaluator
+    from .posterior import conditional_detection
+
+    w, h = float(problem.width_m), float(problem.height_m)
+    polys = clipped_polygons(w, h, problem.regions)
+    parts: list[tuple[float, float | None, float | None]] = []
+    for poa, g in component_grids(problem):
+        if g is None:
+            parts.append((poa, None, None))
+            continue
+        ev = FastEvaluator(problem, fixed=fixed if fixed is not None and len(fixed) else None, mass=g)
+        j_a = ev.fixed_fitness
+        j_ab = ev.looks_fitness(looks) if len(looks) else j_a
+        parts.append((poa, j_a, j_ab))
+    j = math.fsum(poa * jab for poa, _, jab in parts if jab is not None)  # = J of the prior
+    left = 1.0 - j
+
+    def row(poa: float, j_a: float | None, j_ab: float | None) -> dict:
+        if j_a is None or j_ab is None:
+            return {"poa": poa, "pod": None, "posterior_poa": 0.0 if left > 1e-15 else None}
+        return {"poa": poa, "pod": conditional_detection(j_a, j_ab),
+                "posterior_poa": float(poa * (1.0 - j_ab) / left) if left > 1e-15 else None}
+
+    regions = [{"index": k, "name": r.name, "area_m2": float(p.area), **row(*parts[k])}
+               for k, (r, p) in enumerate(zip(problem.regions, polys))]
+    from shapely import union_all
+
+    union = union_all(polys).area
+    outside = {"area_m2": float(max(w * h - union, 0.0)), **row(*parts[-1])}
+    return {"regions": regions, "outside": outside, "detection_probability": float(j)}
+
+
+def region_coarse_grid(problem: "Problem", max_cells: int = 64) -> dict:
+    """The prior of regions on the coarse grid of :func:`pde_search.model.regions.coarse_grid` (nx x ny cells of
+    W / nx x H / ny covering the area, at most ``max_cells`` a side, never finer than the planning grid): the
+    exact mass of each cell, ``mass[j][i]`` (j north, i east), area fractions as on the planning grid. The prior
+    as given (at last seen): ``t_since_last_seen_s`` is the mission start when it is stationary, else 0."""
+    w, h, c = float(problem.width_m), float(problem.height_m), float(problem.cell_m)
+    nx = max(1, min(max_cells, math.ceil(w / c - 1e-9)))
+    ny = max(1, min(max_cells, math.ceil(h / c - 1e-9)))
+    ex, ey = np.linspace(0.0, w, nx + 1), np.linspace(0.0, h, ny + 1)
+    polys = clipped_polygons(w, h, problem.regions)
+    mass = np.zeros((ny, nx))
+    covered = np.zeros((ny, nx))
+    for r, poly in zip(problem.regions, polys):
+        a = edge_areas(poly, ex, ey)
+        covered += a
+        if r.poa > 0:
+            mass += float(r.poa) * a / a.sum()
+    rest = outside_poa(problem.regions)
+    if rest > 0:
+        from shapely import union_all
+
+        union = union_all(polys)
+        if abs(union.area - sum(p.area for p in polys)) > 1e-9 * max(union.area, 1.0):
+            covered = edge_areas(union, ex, ey)
+        left = np.maximum(np.outer(np.diff(ey), np.diff(ex)) - covered, 0.0)
+        left[left < 1e-9 * (w / nx) * (h / ny)] = 0.0
+        mass += rest * left / left.sum()
+    stationary = not any(problem.target_velocity_xy_mps)
+    return {"t_since_last_seen_s": float(problem.t_start_s) if stationary else 0.0, "nx": nx, "ny": ny,
+            "cell_x_m": w / nx, "cell_y_m": h / ny, "mass": [[float(v) for v in row] for row in mass],
+            "mass_in_area": float(mass.sum())}
