@@ -11,7 +11,8 @@ import pytest
 
 from pde_search.geojson import plan_geojson, plan_summary
 from pde_search.planner import make_plan
-from pde_search.requests.planning import Budgets, build_job
+from pde_search.requests.planning import build_job
+from pde_search.requests.request_checks import Budgets
 from pde_search.requests.schemas import CustomPlanRequest, ResultSummary
 
 from .test_validation import LKP, valid_request
