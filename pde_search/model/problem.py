@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, fields, replace
 
 from ..errors import InvalidParameter
 from .camera import Camera, detection_probability, footprint_shape
-from .prior import Region, check_grid, check_regions
+from .region import Region, check_grid, check_regions
 
 #: Largest number of looks a problem may have (a sanity bound, not a physical one).
 MAX_LOOKS = 2000
