@@ -262,6 +262,9 @@ def _cmd_plan(args) -> int:
     if len(job.problem.scenarios) > 1 and args.after:
         raise InvalidParameter("--after", "a mixture of scenarios cannot be a later sortie of a search yet: give "
                                           "target.speed_mps with course_deg (docs/model.md section 9)")
+    if job.problem.regions and args.after:
+        raise InvalidParameter("--after", "a prior of regions cannot be a later sortie of a search yet: plan it as "
+                                          "a first sortie, without --after (docs/model.md section 11)")
     kind = jobs.get(jobs.SORTIE if args.after else job.kind)  # the request's kind; --after: a later sortie
     spec = job.context()  # what the service stores in the plan's spec column
     if args.after:  # a sortie of a search: the earlier sorties' flown looks are its fixed prefix

@@ -26,6 +26,11 @@ A FeatureCollection with a top-level foreign member ``plan`` and features whose
   mean from the mission start to its end, with its ``weight``, ``speed_mps``, ``course_deg``,
   ``sigma_m``, ``pod`` and ``posterior_weight``. For a mixture ``target_track`` is the mixture's
   mean and there is no ``belief_region`` (the mixture's regions are not discs).
+- ``prior_region`` (a prior of regions only, docs/model.md section 11): each polygon of the prior (clipped to
+  nothing: as given), with its ``index``, ``name``, ``poa`` (before the sortie), ``area_m2`` (its part inside
+  the search area), ``pod`` (this sortie's probability of detection if the person is there) and
+  ``posterior_poa`` (the probability the person is there after the sortie found nothing). There is no
+  ``belief_region`` either (the Gaussian's discs).
 
 ``plan`` carries ``detection_probability`` (J in flight: of the predicted looks, the
 number every plan is judged by; = ``detection_probability_flown``),
@@ -41,10 +46,13 @@ run and ``format`` (2; format 1 plans had one
 waypoint per look and no flown prediction). A mixture target adds ``plan.scenarios`` (the table of
 :func:`scenario_rows`: per scenario its weight, speed, course, sigma, the sortie's probability of
 detection and the scenario's posterior weight) and its ``belief`` holds the mixture's ``mass`` grid
-(:func:`pde_search.model.mixture.mixture_coarse_grid`). A sortie of a search (planned after earlier
-sorties' flown looks) adds ``plan.search`` and the ``earlier_track`` / ``earlier_footprint``
-features: :mod:`pde_search.sortie_geojson` (docs/searches.md). Coordinates are [lon, lat] in WGS84 degrees;
-polygon rings are closed with counter-clockwise exteriors. Headings are compass degrees.
+(:func:`pde_search.model.mixture.mixture_coarse_grid`). A prior of regions adds ``plan.prior`` (the table of
+:func:`prior_table`: per region and for the rest of the area outside them, the POA, POD and posterior POA)
+and its ``belief`` holds the prior's ``mass`` grid (:func:`pde_search.model.prior.region_coarse_grid`). A
+sortie of a search (planned after earlier sorties' flown looks) adds ``plan.search`` and the
+``earlier_track`` / ``earlier_footprint`` features: :mod:`pde_search.sortie_geojson` (docs/searches.md).
+Coordinates are [lon, lat] in WGS84 degrees; polygon rings are closed with counter-clockwise exteriors.
+Headings are compass degrees.
 """
 from __future__ import annotations
 
@@ -54,6 +62,7 @@ from . import __version__
 from .flight.wind import vehicle_report, wind_report
 from .geo import compass_deg
 from .model.mixture import mixture_coarse_grid
+from .model.prior import region_coarse_grid, region_report
 from .model.regions import coarse_grid, region_polygon
 from .planner import Plan
 from .terrain.clearance import FLAT
@@ -65,6 +74,8 @@ FEATURE_KINDS = ("search_area", "last_known_position", "target_track", "belief_r
 TAKEOFF_OUTSIDE_KINDS = ("transit",)
 #: the kinds a mixture target's plan adds (and it has no belief_region)
 MIXTURE_KINDS = ("scenario_track",)
+#: the kinds a prior of regions adds (and it has no belief_region)
+PRIOR_KINDS = ("prior_region",)
 #: probabilities of the belief regions written into every plan
 REGION_PROBABILITIES = (0.5, 0.9)
 #: vertices per second of the flown_track feature (fewer for a mission so long that it would pass
@@ -107,6 +118,34 @@ def scenario_rows(plan: Plan) -> list[dict] | None:
                      "sigma_m": float(sc.sigma_m), "velocity_xy_mps": [vx, vy],
                      **{key: rep[key] for key in ("pod", "posterior_weight", "weight_before") if key in rep}})
     return rows
+
+
+def prior_table(plan: Plan) -> dict | None:
+    """What the sortie found out about a prior of regions (None without one): ``regions`` (per region, in the
+    problem's order: ``index``, ``name``, ``poa``, ``area_m2`` inside the search area, ``pod``,
+    ``posterior_poa`` = POA (1 - POD) / (1 - J)), ``outside`` (the rest of the area: the same, ``pod`` null
+    when it holds no mass), ``detection_probability`` (J of the flown looks), ``cell_mass`` (how cells hold the
+    prior: by the area fraction of each polygon in the cell) and ``drift_xy_mps`` (the prior's drift; 0, 0:
+    stationary)."""
+    problem = plan.problem
+    if not problem.regions:
+        return None
+    rep = plan.regions if plan.regions is not None else region_report(problem, plan.flight.looks, plan.fixed)
+    assert rep is not None
+    return {**rep, "cell_mass": "area fraction",
+            "drift_xy_mps": [float(v) for v in problem.target_velocity_xy_mps]}
+
+
+def _prior_features(plan: Plan, table: dict) -> list[dict]:
+    from shapely.geometry import Polygon
+    from shapely.geometry.polygon import orient
+
+    out = []
+    for region, row in zip(plan.problem.regions, table["regions"]):
+        ring = np.asarray(orient(Polygon(region.vertices), 1.0).exterior.coords)  # closed, counter-clockwise
+        out.append(_feature({"type": "Polygon", "coordinates": [_lonlat(plan.frame, ring[:, 0], ring[:, 1])]},
+                            kind="prior_region", **row))
+    return out
 
 
 def sortie_features(plan: Plan) -> list[dict]:
@@ -201,6 +240,9 @@ def plan_geojson(plan: Plan, *, battery: dict | None = None, terrain: dict | Non
         )
     )
     rows = scenario_rows(plan)
+    prior = prior_table(plan)
+    if prior is not None:  # a prior of regions: its polygons with what the sortie found out
+        features += _prior_features(plan, prior)
     for row in rows or ():  # a mixture: each scenario's track, weighted
         sx, sy = row["velocity_xy_mps"]
         features.append(_feature(
@@ -208,7 +250,7 @@ def plan_geojson(plan: Plan, *, battery: dict | None = None, terrain: dict | Non
              "coordinates": _lonlat(frame, problem.mu0_xy[0] + t_belief * sx, problem.mu0_xy[1] + t_belief * sy)},
             kind="scenario_track", t_s=_floats(t_mission),
             **{k: v for k, v in row.items() if k != "velocity_xy_mps"}))
-    for p in REGION_PROBABILITIES if not mixture else ():
+    for p in REGION_PROBABILITIES if not (mixture or prior is not None) else ():
         radius, ring = region_polygon(shown, p)
         xs, ys = zip(*ring)
         features.append(_feature({"type": "Polygon", "coordinates": [_lonlat(frame, xs, ys)]}, kind="belief_region",
@@ -285,11 +327,13 @@ def plan_geojson(plan: Plan, *, battery: dict | None = None, terrain: dict | Non
             "convergence": _floats(res.history),
             "frame": frame.to_dict(),
             "problem": problem.to_dict(),
-            "belief": coarse_grid(shown) if not mixture else mixture_coarse_grid(problem),
+            "belief": (region_coarse_grid(problem) if prior is not None else coarse_grid(shown) if not mixture
+                       else mixture_coarse_grid(problem)),
             "generator": f"pde-search {__version__}",
             # the ground the plan was checked against: flat at the take-off height, or a DEM with the clearance
             "terrain": terrain if terrain is not None else dict(FLAT),
             **({"scenarios": rows} if rows is not None else {}),
+            **({"prior": prior} if prior is not None else {}),
         },
         "features": features,
     }
@@ -306,4 +350,6 @@ def plan_summary(doc: dict) -> dict:
     summary = {**{k: plan[k] for k in SUMMARY_KEYS}, "looks": int(plan["problem"]["looks"])}
     if plan.get("scenarios") is not None:  # a mixture target: what the sortie found out per scenario
         summary["scenarios"] = plan["scenarios"]
+    if plan.get("prior") is not None:  # a prior of regions: what the sortie found out per region
+        summary["prior"] = plan["prior"]
     return summary

@@ -8,12 +8,15 @@ same 422 entries, naming the request field (e.g. ``uav.start``, ``camera.tilt_de
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import secrets
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from functools import lru_cache
 from typing import TypeVar
+
+import numpy as np
 
 from pde_search import jobs, optimizers
 from pde_search.errors import InvalidParameter
@@ -41,6 +44,7 @@ from pde_search.model.problem import (
     distance_to_area,
     outside_by,
 )
+from pde_search.model.region import Region, check_regions
 from pde_search.presets import get_preset
 
 from .request_checks import Limits, check_budget, check_sensor
@@ -498,6 +502,117 @@ def refuse_mixture(problem: Problem, what: str) -> None:
                                     "vehicle's plan, POST /plans)", "mixture_unsupported")])
 
 
+def refuse_regions(problem: Problem, what: str) -> None:
+    """422 on ``prior`` for a prior of regions where only the Gaussian around the last known position is planned
+    yet."""
+    if problem.regions:
+        raise RequestInvalid([error(("body", "prior"), f"{what} plans for the Gaussian around last_known for now "
+                                    "(a prior of regions is planned for a single vehicle's plan, POST /plans)",
+                                    "prior_unsupported")])
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def prior_regions(prior, frame: LocalFrame, w: float, h: float) -> tuple[Region, ...]:
+    """The request's ``prior.regions`` (a GeoJSON FeatureCollection of Polygon features with properties.poa) as
+    the core's regions in the local frame; every mistake found is one 422 entry naming the feature's field:
+    not a FeatureCollection, no features, a geometry that is not a Polygon (or has holes, or rings that are not
+    [lon, lat] positions), a POA missing or outside [0, 1], a self-intersecting polygon (shapely's is_valid), a
+    polygon wholly outside the search area, POAs summing above 1 (+1e-9), regions covering the whole area with
+    POAs summing below 1."""
+    loc = ("body", "prior", "regions")
+    fc = prior.regions
+    if fc.get("type") != "FeatureCollection" or not isinstance(fc.get("features"), list):
+        raise RequestInvalid([error(loc, "must be a GeoJSON FeatureCollection ({\"type\": \"FeatureCollection\", "
+                                    "\"features\": [...]})", "geojson_type", fc.get("type"))])
+    features = fc["features"]
+    if not features:
+        raise RequestInvalid([error(loc + ("features",), "no features: give at least one Polygon feature with "
+                                    "properties.poa", "no_regions")])
+    errs: list[dict] = []
+    parsed: list[Region | None] = []
+    for k, f in enumerate(features):
+        floc = loc + ("features", k)
+        if not isinstance(f, dict) or f.get("type") != "Feature":
+            errs.append(error(floc, "must be a GeoJSON Feature", "geojson_type"))
+            parsed.append(None)
+            continue
+        props = f.get("properties") or {}
+        poa = props.get("poa") if isinstance(props, dict) else None
+        bad = len(errs)
+        if not _number(poa):
+            errs.append(error(floc + ("properties", "poa"), "required: the region's probability of area, a number "
+                              "in [0, 1]", "missing" if poa is None else "poa_type", poa))
+        elif not 0.0 <= poa <= 1.0:
+            errs.append(error(floc + ("properties", "poa"), f"must be a probability in [0, 1], got {poa}",
+                              "poa_range", poa))
+        geom = f.get("geometry")
+        gtype = geom.get("type") if isinstance(geom, dict) else None
+        ring = None
+        if gtype != "Polygon":
+            errs.append(error(floc + ("geometry",), f"must be a Polygon, got {gtype or type(geom).__name__}",
+                              "not_a_polygon", gtype))
+        else:
+            coords = geom.get("coordinates")
+            if not isinstance(coords, list) or not coords or not isinstance(coords[0], list):
+                errs.append(error(floc + ("geometry", "coordinates"), "must be a list of linear rings",
+                                  "geojson_coordinates"))
+            elif len(coords) > 1:
+                errs.append(error(floc + ("geometry", "coordinates"), "a polygon with holes is not supported: give "
+                                  "its exterior ring only (or split it into regions)", "polygon_holes"))
+            elif not all(isinstance(p, list) and len(p) >= 2 and _number(p[0]) and _number(p[1])
+                         and -180 <= p[0] <= 180 and -90 <= p[1] <= 90 for p in coords[0]):
+                errs.append(error(floc + ("geometry", "coordinates"), "the ring's positions must be [lon, lat] in "
+                                  "degrees", "geojson_coordinates"))
+            else:
+                ring = [(float(p[0]), float(p[1])) for p in coords[0]]
+                if len(ring) > 1 and ring[0] == ring[-1]:
+                    ring = ring[:-1]
+        if len(errs) > bad or ring is None:
+            parsed.append(None)
+            continue
+        xs, ys = frame.to_xy([p[0] for p in ring], [p[1] for p in ring])
+        name = props.get("name", props.get("title"))
+        region = Region(tuple((float(x), float(y)) for x, y in zip(np.atleast_1d(xs), np.atleast_1d(ys))), float(poa),
+                        str(name)[:200] if name is not None else None)
+        try:
+            check_regions(w, h, (region,))
+        except InvalidParameter as exc:
+            where = floc + (("properties", "poa") if exc.field.endswith(".poa") else ("geometry",))
+            errs.append(error(where, exc.reason, "invalid_region"))
+            parsed.append(None)
+            continue
+        parsed.append(region)
+    if errs:
+        raise RequestInvalid(errs)
+    regions = tuple(r for r in parsed if r is not None)
+    try:
+        check_regions(w, h, regions)  # together: the POA sum, the area left outside
+    except InvalidParameter as exc:
+        raise RequestInvalid([error(loc, exc.reason, "invalid_prior")]) from None
+    return regions
+
+
+def with_prior(problem: Problem, req: CustomPlanRequest, frame: LocalFrame, hyps: list[Hypothesis]) -> Problem:
+    """``problem`` with the request's prior of regions (none: as it is); a 422 naming ``target`` for a mixture
+    target with it, ``grid.cell_m`` for a grid too large to hold a mass per cell."""
+    if req.prior is None:
+        return problem
+    if len(hyps) > 1:
+        raise RequestInvalid([error(("body", "target"), "a prior of regions with a mixture of scenarios "
+                                    "(target.scenarios, an unknown course, a fan, a speed range or a stationary "
+                                    "share) is not supported yet: give prior.regions with a single drift "
+                                    "(speed_mps + course_deg, default stationary) or the scenarios without it",
+                                    "prior_with_mixture")])
+    regions = prior_regions(req.prior, frame, problem.width_m, problem.height_m)
+    try:
+        return problem.with_(regions=regions)
+    except InvalidParameter as exc:
+        raise core_error(exc, CUSTOM_FIELDS) from None
+
+
 def build_custom(req: CustomPlanRequest, settings: Limits) -> JobSpec:
     errs = _area_errors(req.search_area)
     try:
@@ -552,6 +667,7 @@ def build_custom(req: CustomPlanRequest, settings: Limits) -> JobSpec:
     problem, battery = with_endurance(problem, req.uav, "looks" in req.model_fields_set, vehicle)
     problem = with_climb(problem, req.last_seen, vehicle)
     problem = with_target(problem, req.target, hyps)  # the scenarios, sigma grown by diffusion
+    problem = with_prior(problem, req, frame, hyps)  # a prior of POA regions (docs/model.md section 11)
     population, iterations = effective_budget(opt.algorithm, opt.population, opt.iterations)
     check_sensor(problem)
     check_budget(problem, population, iterations, settings)
@@ -560,6 +676,8 @@ def build_custom(req: CustomPlanRequest, settings: Limits) -> JobSpec:
     seed = _seed(opt.seed)
     normalised = req.model_dump(mode="json")
     normalised["target"] = normalised_target(req.target, sigma, hyps)
+    if req.prior is None:  # a request without a prior is stored as before
+        normalised.pop("prior", None)
     normalised["takeoff"] = takeoff
     normalised["optimizer"]["seed"] = seed
     planned_for = None
@@ -654,6 +772,7 @@ def build_job(req: CustomPlanRequest | PresetPlanRequest, settings: Limits) -> J
         from .fleet_planning import with_fleet
 
         refuse_mixture(job.problem, "a fleet (fleet)")
+        refuse_regions(job.problem, "a fleet (fleet)")
         if job.battery is not None:  # each vehicle's own battery: issue 21, part 5
             raise RequestInvalid([error(("body", "uav", "endurance_s"), "not for a fleet yet: give looks (each "
                                         "vehicle's sortie is looks x dt_s)", "unsupported", req.uav.endurance_s)])

@@ -130,6 +130,23 @@ class Target(RequestModel):
                     "shorthands; sigma_m and diffusion_m2ps apply to each")
 
 
+PRIOR_REGIONS_DOC = (
+    "a prior from the map (docs/model.md section 11): a GeoJSON FeatureCollection (RFC 7946: lon, lat, WGS84) of "
+    "Polygon features, each with properties.poa, its probability of area in [0, 1] (what CalTopo / SARTopo "
+    "segments export; properties.name or properties.title names it). The person is uniformly likely anywhere in a "
+    "polygon (overlapping polygons add up), and the rest, 1 - the POAs' sum, is spread uniformly over the area "
+    "outside every polygon (0 when the POAs sum to 1). Polygons are clipped to the search area; each must be "
+    "valid (not self-intersecting), without holes, and reach into the area. The prior drifts with a single "
+    "target.speed_mps + course_deg (default 0: stationary); not with target.scenarios or the course/speed "
+    "shorthands. Replaces the Gaussian around last_known (which stays the map's reference).")
+
+
+class Prior(RequestModel):
+    """Where the person probably is, from the map instead of the Gaussian around the last known position."""
+
+    regions: dict[str, Any] = Field(description=PRIOR_REGIONS_DOC)
+
+
 class UAV(RequestModel):
     start: LatLon = Field(description="take-off point: inside the search area, or (flyable_pde, the default) up "
                           "to 20 km outside it, the first leg then being the transit in (camera running)")
@@ -232,6 +249,8 @@ class CustomPlanRequest(RequestModel):
     last_known: LatLon = Field(description="last known position of the missing person")
     search_area: SearchArea
     target: Target = Field(default_factory=Target)
+    prior: Prior | None = Field(None, description="a prior of POA regions (prior.regions) instead of the Gaussian "
+                                "around last_known")
     uav: UAV
     camera: CameraSpec = Field(default_factory=CameraSpec)
     looks: int = Field(30, ge=1, le=MAX_LOOKS, description="number of looks N: the camera takes a photo every "
@@ -361,6 +380,9 @@ class ResultSummary(ResponseModel):
     scenarios: list[ScenarioResult] | None = Field(None, description="a mixture target (two or more scenarios) "
                                                    "only: what this sortie found out per scenario (plan.scenarios "
                                                    "of the GeoJSON)")
+    prior: dict | None = Field(None, description="a prior of regions only: what this sortie found out per region "
+                               "and outside them (plan.prior of the GeoJSON: poa, pod, posterior_poa = poa (1 - pod) "
+                               "/ (1 - J))")
     search: dict | None = Field(None, description="a sortie of a search (POST /searches/{id}/sorties): its "
                                 "conditional and cumulative detection probability, P(undetected) (plan.search "
                                 "of the GeoJSON without the heat map)")

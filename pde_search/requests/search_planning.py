@@ -99,6 +99,7 @@ def build_search(req: CustomSearchRequest | PresetSearchRequest, settings: Limit
         probe["uav"] = {"start": body["last_known"], "altitude_m": 100.0}
         spec = planning.build_custom(CustomPlanRequest.model_validate(probe), settings)
         planning.refuse_mixture(spec.problem, "a search of several sorties (POST /searches)")
+        planning.refuse_regions(spec.problem, "a search of several sorties (POST /searches)")
         body["target"] = spec.request["target"]  # sigma_m resolved, stored as a single drift always was
     return SearchSpec(req.name, body, spec.problem, spec.frame, last_seen)
 

@@ -15,6 +15,7 @@ from .schemas import (
     Grid,
     LatLon,
     OptimizerSpec,
+    Prior,
     RequestModel,
     ScenarioName,
     SearchArea,
@@ -37,6 +38,8 @@ class CustomSearchRequest(RequestModel):
     last_known: LatLon = Field(description="last known position of the missing person")
     search_area: SearchArea
     target: Target = Field(default_factory=Target)
+    prior: Prior | None = Field(None, description="a prior of POA regions: not for a search of several sorties "
+                                "yet (a 422); plan a single sortie with it (POST /plans)")
     camera: CameraSpec = Field(default_factory=CameraSpec)
     grid: Grid = Field(default_factory=Grid)
 
