@@ -45,6 +45,10 @@ from .region import (  # noqa: F401  (re-exported: the prior's names in one plac
 if TYPE_CHECKING:
     from .problem import Problem
 
+#: shapely boxes (cells) tested at a time when a polygon's cell areas are computed (memory ~ 200 B a box)
+BOXES_PER_BLOCK = 65_536
+
+
 def _edges(n: int, cell: float, extent: float) -> np.ndarray:
     return np.minimum(np.arange(n + 1, dtype=float) * cell, extent)
 
@@ -70,15 +74,17 @@ def edge_areas(poly, ex: np.ndarray, ey: np.ndarray) -> np.ndarray:
     i1 = min(int(np.searchsorted(ex, maxx, side="left")) + 1, nx - 1)
     j0 = max(int(np.searchsorted(ey, miny, side="right")) - 2, 0)
     j1 = min(int(np.searchsorted(ey, maxy, side="left")) + 1, ny - 1)
-    gi, gj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1))
-    ii, jj = gi.ravel(), gj.ravel()
-    boxes = shapely.box(ex[ii], ey[jj], ex[ii + 1], ey[jj + 1])
     shapely.prepare(poly)
-    full = shapely.contains(poly, boxes)
-    touch = shapely.intersects(poly, boxes) & ~full
-    out[jj[full], ii[full]] = (ex[ii[full] + 1] - ex[ii[full]]) * (ey[jj[full] + 1] - ey[jj[full]])
-    if touch.any():
-        out[jj[touch], ii[touch]] = shapely.area(shapely.intersection(boxes[touch], poly))
+    rows = max(1, BOXES_PER_BLOCK // (i1 - i0 + 1))
+    for b0 in range(j0, j1 + 1, rows):  # blocks of rows: at most BOXES_PER_BLOCK shapely boxes at a time
+        gi, gj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(b0, min(b0 + rows, j1 + 1)))
+        ii, jj = gi.ravel(), gj.ravel()
+        boxes = shapely.box(ex[ii], ey[jj], ex[ii + 1], ey[jj + 1])
+        full = shapely.contains(poly, boxes)
+        touch = shapely.intersects(poly, boxes) & ~full
+        out[jj[full], ii[full]] = (ex[ii[full] + 1] - ex[ii[full]]) * (ey[jj[full] + 1] - ey[jj[full]])
+        if touch.any():
+            out[jj[touch], ii[touch]] = shapely.area(shapely.intersection(boxes[touch], poly))
     return out
 
 
