@@ -3,6 +3,7 @@ candidate, the grid's build time and memory, agreement with the reference oracle
 
     .venv/bin/python bench/regions.py [--side 1000] [--cell 1] [--looks 500] [--population 64]
     .venv/bin/python bench/regions.py --plan regions   # (or gauss) one make_plan, its time and peak RSS
+    .venv/bin/python bench/regions.py --value          # the region plan's J against the Gaussian plan's, on the prior
 
 A side x side m area at cell m with three POA segments (40 %, 25 %, 15 %, the rest 20 % outside them);
 the same flyable_pde genes (random, seeded) scored against the regions and against the Gaussian of the
@@ -52,7 +53,26 @@ def main() -> None:
     ap.add_argument("--population", type=int, default=64)
     ap.add_argument("--plan", choices=("regions", "gauss"), help="one whole plan (flyable_pde, population 100, "
                     "20 iterations, seed 1) of the problem with the regions or its Gaussian: its J, time, peak RSS")
+    ap.add_argument("--value", action="store_true", help="J on the prior of the plan made for it and of the plan "
+                    "made for the Gaussian around the last known position (today's workaround), same budget "
+                    "(population 100, 20 iterations), seeds 1 and 2, on 1 km at 2 m (300 looks) and 400 m at 1 m "
+                    "(200 looks)")
     args = ap.parse_args()
+    if args.value:
+        from pde_search.planner import make_plan
+        from pde_search.presets import get_preset
+
+        frame = get_preset("5").frame
+        for side, cell, looks in ((1000.0, 2.0, 300), (400.0, 1.0, 200)):
+            p = problem(side, cell, looks)
+            ev = FastEvaluator(p)
+            for seed in (1, 2):
+                j_r = make_plan(p, frame, population=100, iterations=20, seed=seed).detection_probability
+                j_g = ev.looks_fitness(make_plan(p.with_(regions=()), frame, population=100, iterations=20,
+                                                 seed=seed).flight.looks)
+                print(f"{side:g} m at {cell:g} m, seed {seed}: J of the region plan {j_r:.4f}, of the Gaussian plan "
+                      f"{j_g:.4f} (both on the prior): x{j_r / j_g:.2f}")
+        return
     p = problem(args.side, args.cell, args.looks)
     if args.plan:
         from pde_search.planner import make_plan

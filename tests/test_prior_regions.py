@@ -290,3 +290,27 @@ def test_the_default_planner_plans_with_a_region_prior():
     assert plan.regions["detection_probability"] == pytest.approx(j_ref, abs=1e-9)
     again = make_plan(problem, get_preset("experiment").frame, population=16, iterations=4, seed=1)
     assert again.detection_probability == plan.detection_probability  # seeded
+
+
+def test_the_seeds_also_search_the_most_probable_regions():
+    from pde_search.optimizers.flyable import SEED_REGIONS, FlyablePDE
+
+    problem = with_segments(base(looks=40))
+    gauss = problem.with_(regions=())
+    seeds = FlyablePDE(problem, population=8, iterations=1, seed=1, evaluator=make_evaluator(problem)).seed_genes()
+    plain = FlyablePDE(gauss, population=8, iterations=1, seed=1, evaluator=make_evaluator(gauss)).seed_genes()
+    assert len(seeds) == (1 + min(SEED_REGIONS, 3)) * len(plain)
+    assert np.array_equal(seeds[:len(plain)], plain)  # the last known position's first, as for the Gaussian
+    ev = make_evaluator(problem)
+    enc = FlyablePDE(problem, population=8, iterations=1, seed=1, evaluator=ev).encoding
+    assert enc.population_fitness(seeds).max() >= enc.population_fitness(plain).max()
+
+
+def test_a_coarse_grid_plans_a_region_prior():
+    from pde_search.planner import make_plan
+    from pde_search.presets import get_preset
+
+    problem = with_segments(base(looks=30, cell_m=0.5))
+    plan = make_plan(problem, get_preset("experiment").frame, population=12, iterations=4, seed=2,
+                     coarse_cell_m=2.0, fine_iterations=2)
+    assert plan.detection_probability == pytest.approx(reference_j(problem, plan.flight.looks), abs=TOL)

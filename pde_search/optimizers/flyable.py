@@ -32,6 +32,10 @@ from .pde import PolarDE
 FLOWN_SPEED_FRACTION = 0.8
 
 
+#: regions of a prior whose centres the seeds also aim at (the most probable ones)
+SEED_REGIONS = 4
+
+
 class FlyablePDE(PolarDE):
     """PolarDE's operators on :class:`LegEncoding` genes, seeded with patterns flown as legs.
 
@@ -66,13 +70,32 @@ class FlyablePDE(PolarDE):
         v = min(p.rho_max_m / p.dt_s, vehicle_max_speed(self.vehicle))
         flown = p.with_(rho_max_m=max(v * FLOWN_SPEED_FRACTION * p.dt_s, p.rho_min_m))
         genes = []
-        for cls in (ParallelTrack, ExpandingSquare):
-            pattern = cls(flown, population=self.population_size, evaluator=self.evaluator, seed=self.seed,
-                          seeds_only=True)
-            for _params, vertices in pattern.candidate_paths():
-                genes.append(enc.genes_of_polyline(vertices))
-        genes.extend(enc.genes_of_polyline(pts) for pts in self._straight_runs(flown))
+        for datum in self._datums(flown):
+            for cls in (ParallelTrack, ExpandingSquare):
+                pattern = cls(datum, population=self.population_size, evaluator=self.evaluator, seed=self.seed,
+                              seeds_only=True)
+                for _params, vertices in pattern.candidate_paths():
+                    genes.append(enc.genes_of_polyline(vertices))
+            genes.extend(enc.genes_of_polyline(pts) for pts in self._straight_runs(datum))
         return self.clip(np.array(genes))
+
+    @staticmethod
+    def _datums(flown) -> list:
+        """The problems whose datum (mu0) the seeds aim at: the problem's own; with a prior of regions, also
+        the centre of each of the SEED_REGIONS most probable regions (of its part inside the area; positive POA):
+        the seeds then search the segments, not only round the last known position. Each datum adds one set of
+        pattern candidates (about a thousand) to score once."""
+        if not flown.regions:
+            return [flown]
+        from ..model.prior import clipped_polygons
+
+        polys = clipped_polygons(flown.width_m, flown.height_m, flown.regions)
+        ranked = sorted((k for k, r in enumerate(flown.regions) if r.poa > 0), key=lambda k: -flown.regions[k].poa)
+        out = [flown]
+        for k in ranked[:SEED_REGIONS]:
+            c = polys[k].representative_point() if not polys[k].centroid.within(polys[k]) else polys[k].centroid
+            out.append(flown.with_(mu0_xy=(float(c.x), float(c.y))))
+        return out
 
     def _straight_runs(self, flown):
         """From the start through the drifted datum (where the UAV meets the belief's mean), on
