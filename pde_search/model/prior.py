@@ -94,36 +94,44 @@ def _whole_cells(nx: int, ny: int, cell: float, width_m: float, height_m: float)
 
 def component_grids(problem: "Problem") -> list[tuple[float, np.ndarray | None]]:
     """(POA, the component's own belief: a (ny, nx) grid summing to 1) per region in the problem's order,
-    then the outside (its POA, None when it holds no mass). Raises :class:`InvalidParameter` (``regions``)
-    when mass must lie outside the regions but they cover the whole area."""
+    then the outside (its POA, None when it holds no mass); every grid at once (tests, small grids: the
+    planner takes them one at a time, :func:`iter_components`). Raises :class:`InvalidParameter`
+    (``regions``) when mass must lie outside the regions but they cover the whole area."""
+    return list(iter_components(problem))
+
+
+def iter_components(problem: "Problem"):
+    """:func:`component_grids` one grid at a time (memory: two (ny, nx) arrays besides the one yielded)."""
     return _components(problem.regions, float(problem.width_m), float(problem.height_m), float(problem.cell_m))
 
 
-def _components(regions, w: float, h: float, c: float) -> list[tuple[float, np.ndarray | None]]:
+def _components(regions, w: float, h: float, c: float):
     nx, ny = math.ceil(w / c - 1e-9), math.ceil(h / c - 1e-9)  # Problem.grid_shape
     polys = clipped_polygons(w, h, regions)
-    out: list[tuple[float, np.ndarray | None]] = []
     covered = np.zeros((ny, nx))
     for r, poly in zip(regions, polys):
         a = cell_areas(poly, nx, ny, c, w, h)
         covered += a
-        out.append((float(r.poa), a / a.sum()))
+        a /= a.sum()
+        yield float(r.poa), a
+        del a
     rest = outside_poa(regions)
     if rest == 0.0:
-        out.append((0.0, None))
-        return out
+        yield 0.0, None
+        return
     from shapely import union_all
 
     union = union_all(polys)
     if abs(union.area - sum(p.area for p in polys)) > 1e-9 * max(union.area, 1.0):  # they overlap
         covered = cell_areas(union, nx, ny, c, w, h)
     left = np.maximum(_whole_cells(nx, ny, c, w, h) - covered, 0.0)
+    del covered
     left[left < 1e-9 * c * c] = 0.0  # rounding of cells wholly inside the regions
     if not left.sum() > 1e-9 * w * h:
         raise InvalidParameter("regions", f"the regions cover the whole search area, so nothing can lie outside "
                                           f"them: their POAs must sum to 1 (they leave {rest:.6g} outside)")
-    out.append((rest, left / left.sum()))
-    return out
+    left /= left.sum()
+    yield rest, left
 
 
 @lru_cache(maxsize=4)
@@ -131,7 +139,10 @@ def _prior_grid(regions, w: float, h: float, c: float) -> np.ndarray:
     total = None
     for poa, g in _components(regions, w, h, c):
         if g is not None and poa > 0:
-            total = poa * g if total is None else total + poa * g
+            if total is None:
+                total = poa * g
+            else:
+                total += poa * g
     assert total is not None  # the POAs sum to more than 0 or the outside holds the rest
     total /= total.sum()  # POAs summing to 1 within the tolerance: exactly 1
     total.setflags(write=False)
@@ -198,7 +209,7 @@ def region_report(problem: "Problem", looks, fixed=None) -> dict | None:
     w, h = float(problem.width_m), float(problem.height_m)
     polys = clipped_polygons(w, h, problem.regions)
     parts: list[tuple[float, float | None, float | None]] = []
-    for poa, g in component_grids(problem):
+    for poa, g in iter_components(problem):  # one grid and one evaluator at a time
         if g is None:
             parts.append((poa, None, None))
             continue
@@ -206,6 +217,7 @@ def region_report(problem: "Problem", looks, fixed=None) -> dict | None:
         j_a = ev.fixed_fitness
         j_ab = ev.looks_fitness(looks) if len(looks) else j_a
         parts.append((poa, j_a, j_ab))
+        del ev, g  # before the next grid is built
     j = math.fsum(poa * jab for poa, _, jab in parts if jab is not None)  # = J of the prior
     left = 1.0 - j
 
