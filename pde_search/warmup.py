@@ -208,8 +208,8 @@ TASKS = (
     Task("fleet_sep", "fleet separation check", _fleet_kernel("sep"), after=("routes",), parallel_only=True),
     Task("fleet_joint", "fleet joint check", _fleet_kernel("joint"), after=("routes",), parallel_only=True),
     Task("mixture", "mixture target (scenarios)", _mixture, after=("flyable",)),
-    Task("regions", "prior of regions (POA polygons)", _regions, after=("flyable", "paper")),
     Task("paper", "paper's planner (pde)", _plan("pde")),
+    Task("regions", "prior of regions (POA polygons)", _regions, after=("flyable", "paper")),
     Task("searches", "search outlook and heat map", _searches, after=("paper",)),
     Task("fleet", "fleet planner", _fleet, after=("flyable", "fleet_sep", "fleet_joint")),
 )

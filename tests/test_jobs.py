@@ -26,7 +26,7 @@ def test_every_warm_up_task_serves_a_kind_and_the_kinds_name_only_tasks():
     assert jobs.warm_up_tasks() == names  # a task no kind needs would never run
     assert [t.name for t in warmup._order(parallel=False)] == [t.name for t in warmup.TASKS if not t.parallel_only]
     assert [t.name for t in warmup._order(parallel=False, kinds=("plan",))] == \
-        ["ardupilot", "px4", "routes", "flyable", "mixture", "paper"]
+        ["ardupilot", "px4", "routes", "flyable", "mixture", "paper", "regions"]
     fleet = warmup._order(parallel=True, kinds=("fleet",))
     assert [t.name for t in fleet] == ["ardupilot", "px4", "routes", "fleet_sep", "fleet_joint", "fleet"]
     assert next(t for t in fleet if t.name == "fleet").after == ("fleet_sep", "fleet_joint")  # no "flyable"
