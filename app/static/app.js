@@ -20,6 +20,10 @@ const KINDS = {
   belief_region: { z: 20, legend: "belief 50 % / 90 % at take-off",
     style: (p) => ({ color: "#ad1457", weight: 1.5, fill: false, dashArray: p.probability >= 0.75 ? "5 5" : null }),
     label: (p) => `${Math.round(p.probability * 100)} %` },
+  prior_region: { z: 22, legend: "prior regions (POA → after this sortie)",
+    style: { color: "#4527a0", weight: 1.5, fillColor: "#7e57c2", fillOpacity: 0.06 },
+    label: (p) => `${p.name ? p.name + " " : ""}${Math.round(p.poa * 100)} %` +
+      (p.posterior_poa == null ? "" : ` → ${Math.round(p.posterior_poa * 100)} %`) },
   search_area: { z: 30, legend: "search area", area: true,
     style: { color: "#37474f", weight: 2, fill: false, dashArray: "8 5" } },
   target_track: { z: 40, legend: "person's drift", style: { color: "#ad1457", weight: 2, dashArray: "2 5" } },
@@ -482,15 +486,16 @@ function tooltipText(p) {
   return kind.replace(/_/g, " ");
 }
 
-/* The belief at mission start as an image over the search area, from plan.belief (separable masses), or, for a
- * sortie of a search, the posterior after the earlier sorties (plan.search.posterior: mass[j][i]). */
+/* The belief at mission start as an image over the search area, from plan.belief (separable masses, or a mass[j][i]
+ * grid for a prior of regions or a mixture), or, for a sortie of a search, the posterior after the earlier sorties (plan.search.posterior: mass[j][i]). */
 function heatmapLayer(doc) {
   const post = doc.plan && doc.plan.search && doc.plan.search.posterior;
   const g = post || (doc.plan && doc.plan.belief);
   const area = doc.features.find((f) => kindOf(f) === "search_area");
   if (!g || !area) return null;
-  const cell = post ? (i, j) => post.mass[j][i] : (i, j) => g.mass_x[i] * g.mass_y[j];
-  const max = post ? Math.max(...post.mass.flat()) : Math.max(...g.mass_x) * Math.max(...g.mass_y);
+  const grid = post ? post.mass : g.mass; // a full grid (a prior of regions, a mixture) or separable masses
+  const cell = grid ? (i, j) => grid[j][i] : (i, j) => g.mass_x[i] * g.mass_y[j];
+  const max = grid ? Math.max(...grid.flat()) : Math.max(...g.mass_x) * Math.max(...g.mass_y);
   const canvas = document.createElement("canvas");
   canvas.width = g.nx; canvas.height = g.ny;
   const ctx = canvas.getContext("2d"), img = ctx.createImageData(g.nx, g.ny);
