@@ -214,3 +214,47 @@ def posterior_heat_map(problem: Problem, flown: Looks, t_s: float | None = None,
             "cooled": [[float(v) for v in row] for row in (prior - mass)],
             "mass_in_area": float(mass.sum()), "p_undetected": left,
             "p_undetected_in_area": float(post.sum())}
+
+
+# ------------------------------------------------------------------ what the search found out
+def region_report(problem: Problem, looks, fixed=None) -> dict | None:
+    """What ``looks`` (a sortie, after the fixed looks A if any) found out per region; None without regions.
+
+    ``{"regions": [...], "outside": {...}}``: per region (problem order) ``index``, ``name``, ``poa``
+    (before the sortie), ``area_m2`` (inside the search area), ``pod`` (the sortie's probability of
+    detection if the person is in that region: J_k(B), or [J_k(A + B) - J_k(A)] / (1 - J_k(A)) after A)
+    and ``posterior_poa`` (the probability the person is there after the sortie found nothing:
+    POA_k (1 - J_k(A + B)) / (1 - J(A + B)); null if J = 1); ``outside`` the same for the rest of the
+    area (pod null when it holds no mass). The posterior POAs and the outside's sum to 1."""
+    if not problem.regions:
+        return None
+    from .prior import clipped_polygons, iter_components  # shapely: only for a prior of regions
+
+    w, h = float(problem.width_m), float(problem.height_m)
+    polys = clipped_polygons(w, h, problem.regions)
+    parts: list[tuple[float, float | None, float | None]] = []
+    for poa, g in iter_components(problem):  # one grid and one evaluator at a time
+        if g is None:
+            parts.append((poa, None, None))
+            continue
+        ev = FastEvaluator(problem, fixed=fixed if fixed is not None and len(fixed) else None, mass=g)
+        j_a = ev.fixed_fitness
+        j_ab = ev.looks_fitness(looks) if len(looks) else j_a
+        parts.append((poa, j_a, j_ab))
+        del ev, g  # before the next grid is built
+    j = math.fsum(poa * jab for poa, _, jab in parts if jab is not None)  # = J of the prior
+    left = 1.0 - j
+
+    def row(poa: float, j_a: float | None, j_ab: float | None) -> dict:
+        if j_a is None or j_ab is None:
+            return {"poa": poa, "pod": None, "posterior_poa": 0.0 if left > 1e-15 else None}
+        return {"poa": poa, "pod": conditional_detection(j_a, j_ab),
+                "posterior_poa": float(poa * (1.0 - j_ab) / left) if left > 1e-15 else None}
+
+    regions = [{"index": k, "name": r.name, "area_m2": float(p.area), **row(*parts[k])}
+               for k, (r, p) in enumerate(zip(problem.regions, polys))]
+    from shapely import union_all
+
+    union = union_all(polys).area
+    outside = {"area_m2": float(max(w * h - union, 0.0)), **row(*parts[-1])}
+    return {"regions": regions, "outside": outside, "detection_probability": float(j)}
