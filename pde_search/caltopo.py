@@ -13,7 +13,9 @@ polygons, "Marker" for markers, "Clue", "AppTrack"/"LiveTrack" for recorded trac
   Each keeps its title, assignment number (letter + number), and its POA / POD where the
   file has them: a numeric ``poa`` / ``pod`` property (any case; 0..1, or a percentage
   when above 1) and CalTopo's qualitative PODs as written. They are reported (and can be
-  scored afterwards: :func:`sortie_geojson`); the planner's prior does not take regions yet.
+  scored afterwards: :func:`sortie_geojson`). The polygon segments with a POA become the
+  request's prior of regions (``prior.regions``, docs/model.md section 11; :func:`prior_regions`):
+  the planner then plans for where the search manager thinks the person is.
 - The last known position: the marker titled LKP, PLS, IPP, LSP, "last known" or "last
   seen" (the only marker, when just one is untitled so); the UAV start: a marker titled
   launch, takeoff, UAV, drone, UAS, LZ, ICP, CP or base (else the last known position).
@@ -355,7 +357,49 @@ def plan_request(m: CalTopoMap, *, start: tuple[float, float] | None = None, nam
         "uav": {"start": {"lat": start[0], "lon": start[1]}},
     }
     req["name"] = req["name"][:200]
+    regions = prior_regions(m)
+    if regions is not None:
+        req["prior"] = {"regions": regions}
     return req
+
+
+def prior_regions(m: CalTopoMap) -> dict | None:
+    """``prior.regions`` of the request (a FeatureCollection of Polygon features with ``properties.poa`` and
+    ``name``) from the map's polygon segments that have a POA; None when none has. Segments without a POA
+    are not regions: their share is the mass outside every region, 1 - sum POA. Noted in ``m.notes``: POAs
+    that sum above 1 (scaled to sum to 1, as a consensus of percentages that overshoots is meant), holes
+    (left out: a region is its outer ring), a MultiPolygon (one region per part, the POA shared by area)
+    and line segments with a POA (not regions: a line has no area)."""
+    import shapely
+    from shapely.geometry import shape
+
+    parts: list[tuple[str, list, float]] = []  # (name, outer ring, poa)
+    for s in m.segments:
+        if s.poa is None:
+            continue
+        kind = s.geometry.get("type")
+        if kind not in ("Polygon", "MultiPolygon"):
+            m.notes.append(f"segment {s.title!r} has a POA but is a line: not a region of the prior")
+            continue
+        polys = [s.geometry["coordinates"]] if kind == "Polygon" else list(s.geometry["coordinates"])
+        if any(len(p) > 1 for p in polys):
+            m.notes.append(f"segment {s.title!r} has holes: its region is the outer ring")
+        areas = [shapely.area(shape({"type": "Polygon", "coordinates": [p[0]]})) for p in polys]
+        total = sum(areas) or 1.0
+        if len(polys) > 1:
+            m.notes.append(f"segment {s.title!r} is a MultiPolygon: {len(polys)} regions sharing its POA by area")
+        for k, (p, a) in enumerate(zip(polys, areas)):
+            name = s.title if len(polys) == 1 else f"{s.title} ({k + 1})"
+            parts.append((name, [list(c[:2]) for c in p[0]], s.poa * a / total))
+    if not parts:
+        return None
+    total_poa = sum(poa for _, _, poa in parts)
+    if total_poa > 1.0 + 1e-9:
+        m.notes.append(f"the segments' POAs sum to {total_poa:.3f}: scaled to sum to 1")
+        parts = [(n, ring, poa / total_poa) for n, ring, poa in parts]
+    return {"type": "FeatureCollection",
+            "features": [{"type": "Feature", "properties": {"name": n, "poa": round(float(poa), 12)},
+                          "geometry": {"type": "Polygon", "coordinates": [ring]}} for n, ring, poa in parts]}
 
 
 # ---------------------------------------------------------------------------- out

@@ -76,6 +76,43 @@ def test_the_request_covers_every_segment_and_names_the_points(caltopo):
     cli.job_from_request(req2)
 
 
+def test_the_segments_poa_is_the_prior_of_regions(caltopo, planned):
+    """Issue 25/23: the map's POAs become prior.regions; the plan reports each segment's POD and posterior POA."""
+    m = read_caltopo(caltopo)
+    req = plan_request(m)
+    feats = req["prior"]["regions"]["features"]
+    assert [(f["properties"]["name"], f["properties"]["poa"]) for f in feats] == [
+        ("A 101", 0.35), ("A 102", 0.45), ("B 201", 0.2)]
+    segs = [f for f in caltopo["features"] if (f["geometry"] or {}).get("type") == "Polygon"]
+    assert [f["geometry"]["coordinates"] for f in feats] == [s["geometry"]["coordinates"] for s in segs]
+    assert len(cli.job_from_request(req).problem.regions) == 3
+    table = planned["plan"]["prior"]
+    assert [r["poa"] for r in table["regions"]] == pytest.approx([0.35, 0.45, 0.2])
+    assert table["outside"]["poa"] == pytest.approx(0.0, abs=1e-9)
+    post = [r["posterior_poa"] for r in table["regions"]] + [table["outside"]["posterior_poa"]]
+    assert sum(post) == pytest.approx(1.0) and all(0 <= r["pod"] <= 1 for r in table["regions"])
+
+
+def test_poas_that_overshoot_are_scaled_and_a_line_is_not_a_region(caltopo):
+    d = copy.deepcopy(caltopo)
+    polys = [f for f in d["features"] if (f["geometry"] or {}).get("type") == "Polygon"]
+    for f, poa in zip(polys, (60, 50, 40)):  # percentages summing to 150
+        f["properties"]["poa"] = poa
+    ring = polys[0]["geometry"]["coordinates"][0]
+    d["features"].append({"type": "Feature", "geometry": {"type": "LineString", "coordinates": ring[:2]},
+                          "properties": {"class": "Assignment", "title": "trail", "poa": 0.1}})
+    m = read_caltopo(d)
+    req = plan_request(m)
+    poas = [f["properties"]["poa"] for f in req["prior"]["regions"]["features"]]
+    assert poas == pytest.approx([0.6 / 1.5, 0.5 / 1.5, 0.4 / 1.5]) and sum(poas) == pytest.approx(1.0)
+    assert any("sum to 1.500" in n for n in m.notes) and any("'trail' has a POA but is a line" in n for n in m.notes)
+    cli.job_from_request(req)  # a valid request
+    del_poa = copy.deepcopy(caltopo)
+    for f in del_poa["features"]:
+        (f.get("properties") or {}).pop("poa", None)
+    assert "prior" not in plan_request(read_caltopo(del_poa))  # no POA on the map: the Gaussian as before
+
+
 def test_without_a_launch_marker_the_uav_starts_at_the_last_known_position(caltopo):
     d = copy.deepcopy(caltopo)
     d["features"] = [f for f in d["features"] if (f["properties"] or {}).get("title") != "UAV launch"]
