@@ -58,11 +58,16 @@ def worker_s(req: dict, threads: int | None) -> tuple[float, str, int]:
     return time.perf_counter() - t, job.algorithm, job.problem.looks
 
 
+#: the command's environment: bytecode written, as an installed package has it (an environment that sets
+#: PYTHONDONTWRITEBYTECODE would add ~0.1-0.3 s of source compiling to every command)
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def cli_s(flags: list[str]) -> float:
     with tempfile.TemporaryDirectory() as d:
         t = time.perf_counter()
         subprocess.run([sys.executable, "-m", "pde_search.cli", "plan", *flags, "--quiet", "--out",
-                        str(Path(d) / "x.geojson")], check=True, cwd=ROOT, capture_output=True)
+                        str(Path(d) / "x.geojson")], check=True, cwd=ROOT, capture_output=True, env=ENV)
         return time.perf_counter() - t
 
 
@@ -99,7 +104,8 @@ def main() -> int:
         f"`bench/targets.py --repeats {args.repeats}` on {cpu_model()}, {os.cpu_count()} cores "
         f"({platform.python_version()}, numba {numba.__version__}). Worker: `pde_search.jobs.run` of the job "
         "(optimiser, flight prediction, plan GeoJSON), all threads (best, median) and one thread (best); whole "
-        "CLI: `python -m pde_search.cli plan ... --quiet` in a fresh process, warm numba cache. Met: the best "
+        "CLI: `python -m pde_search.cli plan ... --quiet` in a fresh process, warm numba cache, bytecode written. "
+        "Met: the best "
         "time is within the target.",
         "",
         "| where | plan | target s | best s | median s | one thread, best s | met |",
