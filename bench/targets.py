@@ -33,7 +33,7 @@ import numba
 from pde_search import jobs
 from pde_search.requests.validate import job_from_request
 
-from machine import cpu_model  # bench/machine.py, beside this script
+from machine import cpu_model, machine_state, state_sentence  # bench/machine.py, beside this script
 
 ROOT = Path(__file__).resolve().parent.parent
 WORKER = {
@@ -76,10 +76,7 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "targets.md"))
     args = ap.parse_args()
-    sys.path.insert(0, str(ROOT / "bench"))
-    from speed import machine_speed_us
-
-    speed0, load0 = machine_speed_us(), os.getloadavg()
+    before = machine_state()
     rows = []
     for name, (req, target) in WORKER.items():
         worker_s(req, None)  # load every kernel first
@@ -97,7 +94,7 @@ def main() -> int:
         met = "yes" if min(ts) <= target else "no"
         rows.append(f"| whole CLI | {name} | {target:g} | {min(ts):.2f} | {statistics.median(ts):.2f} | | {met} |")
         print(rows[-1], flush=True)
-    speed1, load1 = machine_speed_us(), os.getloadavg()
+    after = machine_state()
     text = "\n".join([
         "# Issue 20's speed targets",
         "",
@@ -112,10 +109,7 @@ def main() -> int:
         "|---|---|---|---|---|---|---|",
         *rows,
         "",
-        f"Machine speed (`machine_speed_us`, us per J, one thread / all threads; lower is faster) before: "
-        f"{speed0[0]:.1f} / {speed0[1]:.1f}, after: {speed1[0]:.1f} / {speed1[1]:.1f} (bench/results/speed.md's "
-        f"table ran at 53.8 / 27.8 to 58.5 / 32.4). Load average (1/5/15 min) before: {load0[0]:.2f} / "
-        f"{load0[1]:.2f} / {load0[2]:.2f}, after: {load1[0]:.2f} / {load1[1]:.2f} / {load1[2]:.2f}.",
+        state_sentence(before, after, " (bench/results/speed.md's table ran at 53.8 / 27.8 to 58.5 / 32.4)"),
         "",
     ])
     Path(args.out).write_text(text)

@@ -18,7 +18,6 @@ bench/results/wind_cost.md.
 from __future__ import annotations
 
 import argparse
-import os
 import platform
 import statistics
 import sys
@@ -30,7 +29,7 @@ import numba
 from pde_search import jobs
 from pde_search.requests.validate import job_from_request
 
-from machine import cpu_model  # bench/machine.py, beside this script
+from machine import cpu_model, machine_state, state_sentence  # bench/machine.py, beside this script
 
 ROOT = Path(__file__).resolve().parent.parent
 LKP = {"lat": 46.5935, "lon": 7.9087}
@@ -61,10 +60,7 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "wind_cost.md"))
     args = ap.parse_args()
-    sys.path.insert(0, str(ROOT / "bench"))
-    from speed import machine_speed_us
-
-    speed0, load0 = machine_speed_us(), os.getloadavg()
+    before = machine_state()
     rows = []
     for name, base in REQUESTS.items():
         for wind in WINDS.values():  # compile and load every kernel first
@@ -81,7 +77,7 @@ def main() -> int:
             med = statistics.median(times[w])
             rows.append(f"| {name} | {w} | {med:.3f} | {min(times[w]):.3f} | {med / calm:.2f} | {js[w]:.4f} |")
             print(rows[-1], flush=True)
-    speed1, load1 = machine_speed_us(), os.getloadavg()
+    after = machine_state()
     text = "\n".join([
         "# Planning in wind against planning in calm air (issue 22)",
         "",
@@ -94,10 +90,7 @@ def main() -> int:
         "|---|---|---|---|---|---|",
         *rows,
         "",
-        f"Machine speed (`machine_speed_us`, us per J, one thread / all threads; lower is faster) before: "
-        f"{speed0[0]:.1f} / {speed0[1]:.1f}, after: {speed1[0]:.1f} / {speed1[1]:.1f}. Load average (1/5/15 "
-        f"min) before: {load0[0]:.2f} / {load0[1]:.2f} / {load0[2]:.2f}, after: {load1[0]:.2f} / {load1[1]:.2f} "
-        f"/ {load1[2]:.2f}.",
+        state_sentence(before, after),
         "",
     ])
     Path(args.out).write_text(text)
