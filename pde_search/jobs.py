@@ -180,6 +180,13 @@ def _terrain(job: Job, plan) -> dict | None:
     return terrain_report(plan, job.spec["terrain"])
 
 
+def _document(job: Job, plan) -> dict:
+    """The plan GeoJSON of ``plan``, reported against the job's battery and terrain (its spec)."""
+    from .geojson import plan_geojson
+
+    return plan_geojson(plan, battery=job.spec.get("battery"), terrain=_terrain(job, plan))
+
+
 #: the single plan's kernels: both flight models, the flyable route decoder, the default and the paper's planners
 _PLAN_TASKS = ("ardupilot", "px4", "routes", "flyable", "mixture", "paper", "regions")
 
@@ -187,10 +194,7 @@ _PLAN_TASKS = ("ardupilot", "px4", "routes", "flyable", "mixture", "paper", "reg
 @register(PLAN, warm_up=_PLAN_TASKS)
 def plan_job(job: Job, ctx: Context) -> dict:
     """One vehicle, one sortie: ``make_plan`` (the optimiser, then the flight model's prediction)."""
-    from .geojson import plan_geojson
-
-    plan = _make_plan(job, ctx)
-    return plan_geojson(plan, battery=job.spec.get("battery"), terrain=_terrain(job, plan))
+    return _document(job, _make_plan(job, ctx))
 
 
 def _sortie_summary(doc: dict) -> dict:
@@ -214,13 +218,12 @@ def sortie_job(job: Job, ctx: Context) -> dict:
     """A later sortie of a search (docs/searches.md): the earlier sorties' flown looks
     (``spec["fixed"]``, ``Looks.to_dict``) are the plan's fixed prefix, and its document gets the
     search section (``spec["search"]``: ``{"sortie": n, "earlier": [...]}``; :func:`add_search`)."""
-    from .geojson import plan_geojson
     from .model.looks import Looks
     from .search.geojson import add_search
 
     search = job.spec["search"]
     plan = _make_plan(job, ctx, fixed=Looks.from_dict(job.spec["fixed"]))
-    doc = plan_geojson(plan, battery=job.spec.get("battery"), terrain=_terrain(job, plan))
+    doc = _document(job, plan)
     add_search(doc, plan, sortie=search["sortie"], earlier=search["earlier"])
     return doc
 

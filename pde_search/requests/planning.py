@@ -662,8 +662,7 @@ def build_custom(req: CustomPlanRequest, settings: Limits) -> JobSpec:
         raise core_error(exc, CUSTOM_FIELDS, bbox) from None
     opt = req.optimizer
     vehicle = build_vehicle(req.vehicle, req.uav.max_speed_mps, ("uav", "max_speed_mps"), opt.algorithm)
-    vehicle = apply_wind(vehicle, req, problem)
-    check_takeoff(problem, opt.algorithm, req.uav.start)
+    vehicle = apply_wind(vehicle, req, problem)  # (a take-off outside: refused with the positions above)
     problem, battery = with_endurance(problem, req.uav, "looks" in req.model_fields_set, vehicle)
     problem = with_climb(problem, req.last_seen, vehicle)
     problem = with_target(problem, req.target, hyps)  # the scenarios, sigma grown by diffusion
