@@ -476,7 +476,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--caltopo", default=None, metavar="MAP.json",
                    help="a CalTopo/SARTopo map's GeoJSON export: the segments' bounding box is the search area, "
                         "the LKP marker the last known position, a 'launch' marker the UAV start (or "
-                        "--start-lat/--start-lon); the coordinate flags given override the rest")
+                        "--start-lat/--start-lon), the segments with a POA the prior's regions; the coordinate "
+                        "flags given override the rest")
     c = p.add_argument_group("a search by coordinates (the common case of --request)")
     c.add_argument("--lat", type=float, default=None, help="last known position, latitude (degrees)")
     c.add_argument("--lon", type=float, default=None, help="last known position, longitude (degrees)")
